@@ -1,0 +1,240 @@
+"""Joint kinematics of SPEC §4.1: small pure functions shared by every path that needs them.
+
+Inputs are Bowman body-axis matrices A (rows i, j, k of a body, in any one common frame) and
+the neck vector s (components x, y, z of N-T -> N-H in e_1, metres). Each quantity comes with
+its rate gradient: for a torso or head joint between bodies a and b, qdot = g . (w_a - w_b)
+with w the angular velocities in the same common frame; for neck quantities also qdot +=
+gs . sdot. This is all a law needs for its generalized force (Q = M dq/dqdot) and its rate.
+
+Frames (SPEC §2): Bowman's inertial frame is x forward, y right, z down; MuJoCo's is x forward,
+y left, z up; C = diag(1, -1, -1) maps one to the other and is a proper rotation, so dot and
+cross products may be taken in either.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+C = np.diag([1.0, -1.0, -1.0])
+_TINY = 1e-14
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A joint quantity, its rotation-rate gradient g (w.r.t. w_a - w_b) and slide gradient gs."""
+
+    value: float
+    g: np.ndarray
+    gs: np.ndarray
+
+    def rate(self, w_rel: np.ndarray, sdot: np.ndarray) -> float:
+        return float(self.g @ w_rel + self.gs @ sdot)
+
+
+_Z3 = np.zeros(3)
+
+
+def _angle_between(p: np.ndarray, q: np.ndarray) -> tuple[float, np.ndarray]:
+    """acos(p.q) for unit p fixed in a and q fixed in b; gradient w.r.t. w_a - w_b."""
+    cr = np.cross(p, q)
+    s = float(np.linalg.norm(cr))
+    angle = float(np.arctan2(s, p @ q))
+    g = -cr / s if s > _TINY else np.zeros(3)
+    return angle, g
+
+
+def _atan2_grad(n: float, d: float, gn: np.ndarray, gd: np.ndarray) -> np.ndarray:
+    den = n * n + d * d
+    if den < _TINY * _TINY:
+        return np.zeros_like(gn)
+    return (d * gn - n * gd) / den
+
+
+# ---------------------------------------------------------------------------------------------
+# Frames and Euler angles
+
+def bowman_axes(xmat: np.ndarray) -> np.ndarray:
+    """Bowman axes (rows i, j, k in MuJoCo world components) of a body from MuJoCo's xmat."""
+    r = np.asarray(xmat, dtype=float).reshape(3, 3)
+    return (r @ C).T
+
+
+def bowman_matrix(xmat: np.ndarray) -> np.ndarray:
+    """A_b of SPEC §2 (rows i_b, j_b, k_b in Bowman inertial components) from MuJoCo's xmat."""
+    r = np.asarray(xmat, dtype=float).reshape(3, 3)
+    return (C @ r @ C).T
+
+
+def euler_from_matrix(a: np.ndarray) -> np.ndarray:
+    """Bowman yaw, pitch, roll (rad; intrinsic z-y-x) of the body whose A matrix is `a`."""
+    return Rotation.from_matrix(np.asarray(a).T).as_euler("ZYX")
+
+
+def matrix_from_euler(psi: float, theta: float, phi: float) -> np.ndarray:
+    """A_b (SPEC §2) from Bowman yaw, pitch, roll (rad)."""
+    return Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix().T
+
+
+def relative_euler(a_ref: np.ndarray, a_body: np.ndarray) -> np.ndarray:
+    """Yaw, pitch, roll of a body w.r.t. a reference body (e_ref in place of e)."""
+    return euler_from_matrix(a_body @ a_ref.T)
+
+
+def euler_rates_to_omega(angles: np.ndarray, rates: np.ndarray) -> np.ndarray:
+    """Body-frame angular velocity (alpha, beta, gamma) of SPEC §2 from Euler angles and rates."""
+    psi, theta, phi = angles
+    dpsi, dtheta, dphi = rates
+    sth, cth = np.sin(theta), np.cos(theta)
+    sph, cph = np.sin(phi), np.cos(phi)
+    return np.array([
+        dphi - dpsi * sth,
+        dpsi * cth * sph + dtheta * cph,
+        dpsi * cth * cph - dtheta * sph,
+    ])
+
+
+# ---------------------------------------------------------------------------------------------
+# Torso joints (4.6.9, 4.6.45, 4.6.55)
+
+def bending(a: np.ndarray, b: np.ndarray) -> Quantity:
+    """R_i = acos(k_a . k_b): bending of the joint between upper body a and lower body b."""
+    value, g = _angle_between(a[2], b[2])
+    return Quantity(value, g, _Z3)
+
+
+def heading(a: np.ndarray, b: np.ndarray, ta: float, la: float, tb: float) -> Quantity:
+    """Theta_i: heading of a's mass centre seen from b's, in b's i-j plane (4.6.9)."""
+    u = ta * a[0] - 0.5 * la * a[2]
+    nn = float(u @ b[1])
+    dd = -tb + float(u @ b[0])
+    g = _atan2_grad(nn, dd, np.cross(u, b[1]), np.cross(u, b[0]))
+    return Quantity(float(np.arctan2(nn, dd)), g, _Z3)
+
+
+def twist(a: np.ndarray, b: np.ndarray) -> Quantity:
+    """psi'_i = atan2(i_b . j_a, i_b . i_a): yaw of b relative to a (4.6.45).
+
+    Gradient w.r.t. w_a - w_b.
+    """
+    nn = float(b[0] @ a[1])
+    dd = float(b[0] @ a[0])
+    g = _atan2_grad(nn, dd, np.cross(a[1], b[0]), np.cross(a[0], b[0]))
+    return Quantity(float(np.arctan2(nn, dd)), g, _Z3)
+
+
+def elastic_bending(a: np.ndarray, b: np.ndarray, w0: np.ndarray) -> Quantity:
+    """S_i = acos(w . w0), w = k_a in e_b components, w0 its value at t = 0 (4.6.55)."""
+    v = b.T @ np.asarray(w0, dtype=float)
+    value, g = _angle_between(a[2], v)
+    return Quantity(value, g, _Z3)
+
+
+def torso_w(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Components of k_a in e_b (the w of S_i)."""
+    return b @ a[2]
+
+
+# ---------------------------------------------------------------------------------------------
+# Neck (4.5.2, 4.7.28, 4.7.36, 4.7.45-46); bodies: a = head, b = chest
+
+def neck_length(s: np.ndarray) -> Quantity:
+    """Neck length l = |s|."""
+    length = float(np.linalg.norm(s))
+    return Quantity(length, _Z3, s / length)
+
+
+def nt_bending(s: np.ndarray) -> Quantity:
+    """R = atan2(sqrt(x^2 + y^2), -z) at N-T."""
+    x, y, z = s
+    rho = float(np.hypot(x, y))
+    l2 = float(s @ s)
+    gs = np.array([-z * x / rho, -z * y / rho, rho]) / l2 if rho > _TINY else np.array([0.0, 0.0, 0.0])
+    return Quantity(float(np.arctan2(rho, -z)), _Z3, gs)
+
+
+def nt_heading(s: np.ndarray) -> Quantity:
+    """Theta = atan2(y, x) at N-T."""
+    x, y, _ = s
+    rho2 = x * x + y * y
+    gs = np.array([-y, x, 0.0]) / rho2 if rho2 > _TINY * _TINY else np.zeros(3)
+    return Quantity(float(np.arctan2(y, x)), _Z3, gs)
+
+
+def nt_elastic(s: np.ndarray, s0: np.ndarray) -> Quantity:
+    """S = acos(l . l0 / (l l0)), components in e_1 (4.7.36)."""
+    length = float(np.linalg.norm(s))
+    u = s / length
+    u0 = np.asarray(s0, dtype=float) / np.linalg.norm(s0)
+    cos_s = float(u @ u0)
+    perp = u0 - u * cos_s
+    sin_s = float(np.linalg.norm(perp))
+    gs = -perp / (sin_s * length) if sin_s > _TINY else np.zeros(3)
+    return Quantity(float(np.arctan2(sin_s, cos_s)), _Z3, gs)
+
+
+def _head_dot_neck(p: np.ndarray, c1: np.ndarray, s: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """p . L for p fixed in the head and L = s in e_1 (c1 = chest axes); value and gradients."""
+    vec = c1.T @ s
+    return float(p @ vec), np.cross(p, vec), c1 @ p
+
+
+def _head_dot_unit_neck(p, c1, s):
+    length = float(np.linalg.norm(s))
+    val, g, gs = _head_dot_neck(p, c1, s)
+    cosv = val / length
+    return cosv, g / length, gs / length - cosv * s / (length * length)
+
+
+def _acos_of(cosv, g, gs, sin_vec_norm):
+    value = float(np.arctan2(sin_vec_norm, cosv))
+    if sin_vec_norm < _TINY:
+        return Quantity(value, np.zeros(3), np.zeros(3))
+    return Quantity(value, -g / sin_vec_norm, -gs / sin_vec_norm)
+
+
+def nh_bending(h: np.ndarray, c1: np.ndarray, s: np.ndarray) -> Quantity:
+    """R' = acos(-k_h . l/l) at N-H; gradient w.r.t. w_head - w_chest and sdot."""
+    p = -h[2]
+    cosv, g, gs = _head_dot_unit_neck(p, c1, s)
+    sin_v = float(np.linalg.norm(np.cross(p, c1.T @ s))) / float(np.linalg.norm(s))
+    return _acos_of(cosv, g, gs, sin_v)
+
+
+def nh_heading(h: np.ndarray, c1: np.ndarray, s: np.ndarray) -> Quantity:
+    """Theta' = atan2(-l . j_h, -l . i_h) at N-H."""
+    nn, gn, gsn = _head_dot_neck(-h[1], c1, s)
+    dd, gd, gsd = _head_dot_neck(-h[0], c1, s)
+    return Quantity(float(np.arctan2(nn, dd)), _atan2_grad(nn, dd, gn, gd), _atan2_grad(nn, dd, gsn, gsd))
+
+
+def nh_elastic(h: np.ndarray, c1: np.ndarray, s: np.ndarray, c0: np.ndarray) -> Quantity:
+    """S' = acos(c . c0), c = l/l in e_h components, c0 its value at t = 0 (4.7.45-46)."""
+    v = h.T @ np.asarray(c0, dtype=float)
+    cosv, g, gs = _head_dot_unit_neck(v, c1, s)
+    sin_v = float(np.linalg.norm(np.cross(v, c1.T @ s))) / float(np.linalg.norm(s))
+    return _acos_of(cosv, g, gs, sin_v)
+
+
+def nh_c(h: np.ndarray, c1: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Components of l/l in e_h (the c of S')."""
+    vec = c1.T @ s
+    return h @ (vec / np.linalg.norm(vec))
+
+
+def head_twist(h: np.ndarray, c1: np.ndarray) -> Quantity:
+    """psi^h = atan2(i_h . j_1, i_h . i_1): head yaw relative to the chest (4.7.28).
+
+    Gradient w.r.t. w_head - w_chest.
+    """
+    nn = float(h[0] @ c1[1])
+    dd = float(h[0] @ c1[0])
+    g = _atan2_grad(nn, dd, np.cross(h[0], c1[1]), np.cross(h[0], c1[0]))
+    return Quantity(float(np.arctan2(nn, dd)), g, _Z3)
+
+
+def neck_vector(length: float, r: float, theta: float) -> np.ndarray:
+    """x, y, z of the neck in e_1 from l, R, Theta (4.5.2)."""
+    return length * np.array([np.sin(r) * np.cos(theta), np.sin(r) * np.sin(theta), -np.cos(r)])

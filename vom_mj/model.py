@@ -1,0 +1,216 @@
+"""Model stage: the occupant's MJCF, built with mujoco.MjSpec.
+
+Bodies `element1..n` (1 = chest) and `head`; torso joints `joint1..joint(n-1)` are balls at
+Bowman's off-centre joint points; the head hangs on three slides `neck_x, neck_y, neck_z`
+(the N-T -> N-H vector in e_1, Bowman's axes) and a ball `nh` at N-H. Any element can be the
+root, with a free joint or with slides plus yaw, pitch, roll hinges in Bowman's order
+(`root_x .. root_roll`). Geoms are visual only; masses and inertias are explicit.
+
+The reference configuration (qpos0) is the straight posture: every element aligned with the
+inertial axes, element 1's mass centre at the origin when it is the root, the neck vertical at
+l_eq. Postures are set through vom_mj.state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .kinematics import C
+from .params import Occupant
+
+IN = 0.0254
+ROOT_JOINTS = ("free", "bowman")
+# Muscle elements in a fixed order: (name, joint block attribute, muscle attribute).
+NECK_MUSCLES = (("nt_bending", "nt", "muscle_bending"), ("nh_bending", "nh", "muscle_bending"),
+                ("ht_twist", "ht", "muscle_twist"))
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Reference-configuration geometry in Bowman's axes (m)."""
+
+    com: np.ndarray          # (n, 3) element mass centres, element 1 at the origin
+    joint_upper: np.ndarray  # (n-1, 3) joint i's point in e_(i+1) (the lower element)
+    joint_lower: np.ndarray  # (n-1, 3) joint i's point in e_i (the upper element)
+    nt: np.ndarray           # N-T in e_1
+    nh: np.ndarray           # N-H in e_h
+    s0: np.ndarray           # neck vector of the reference configuration (0, 0, -l_eq)
+    head: np.ndarray         # head mass centre
+
+
+def geometry(occ: Occupant) -> Geometry:
+    """Joint points and reference mass-centre positions (SPEC §3)."""
+    n = occ.n
+    el = occ.elements
+    com = np.zeros((n, 3))
+    upper = np.zeros((max(n - 1, 0), 3))
+    lower = np.zeros((max(n - 1, 0), 3))
+    for i in range(n - 1):
+        a, b = el[i], el[i + 1]
+        lower[i] = (-a.offset, 0.0, a.length / 2)
+        if i == 2 and occ.hip is not None:
+            lower[i] = (occ.hip[0], 0.0, occ.hip[1])
+        upper[i] = (-b.offset, 0.0, -b.length / 2)
+        com[i + 1] = com[i] + lower[i] - upper[i]
+    nt = np.array([-occ.t0, 0.0, -el[0].length / 2])
+    nh = np.array([-occ.head.d, 0.0, occ.head.r])
+    s0 = np.array([0.0, 0.0, -occ.neck.l_eq])
+    return Geometry(com, upper, lower, nt, nh, s0, nt + s0 - nh)
+
+
+def muscle_elements(occ: Occupant) -> list[tuple[str, object]]:
+    """Active Maxwell elements (name, Muscle) in the order of their act states."""
+    out = []
+    for i, j in enumerate(occ.joints, 1):
+        for kind in ("bending", "twist"):
+            m = getattr(j, f"muscle_{kind}")
+            if m.active:
+                out.append((f"joint{i}_{kind}", m))
+    for name, block, attr in NECK_MUSCLES:
+        m = getattr(getattr(occ, block), attr)
+        if m.active:
+            out.append((name, m))
+    if occ.neck.muscle.active:
+        out.append(("neck_length", occ.neck.muscle))
+    return out
+
+
+def parents(n: int, root: int) -> dict[int, int]:
+    """Parent element (1-based) of every element for a chain rooted at `root`."""
+    return {i: (i + 1 if i < root else i - 1) for i in range(1, n + 1) if i != root}
+
+
+def _mj(v) -> list[float]:
+    return (C @ np.asarray(v, dtype=float)).tolist()
+
+
+def _set_inertia(body, mass, inertia):
+    body.mass = float(mass)
+    body.inertia = [float(x) for x in inertia]
+    body.ipos = [0.0, 0.0, 0.0]
+    body.iquat = [1.0, 0.0, 0.0, 0.0]
+    body.explicitinertial = True
+
+
+def _visual(body, size, rgba, name):
+    geom = body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_ELLIPSOID, size=size, rgba=rgba)
+    geom.contype = 0
+    geom.conaffinity = 0
+    geom.mass = 0.0
+    return geom
+
+
+def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
+               timestep: float = 1e-4, forces: str = "reference") -> mujoco.MjSpec:
+    """The occupant as an MjSpec.
+
+    root: element (1..n) at the top of the kinematic tree (forcing needs the forced element
+    there). root_joint: "free" or "bowman" (x, y, z slides then yaw, pitch, roll hinges).
+    forces: "reference" adds `user`-dynamics actuators whose act states are the Maxwell forces
+    (the Python reference fills in forces and rates); other paths extend the spec.
+    """
+    occ.validate()
+    n = occ.n
+    if not 1 <= root <= n:
+        raise ValueError(f"root = {root!r}: allowed range is 1..{n} (torso elements)")
+    if root_joint not in ROOT_JOINTS:
+        raise ValueError(f"root_joint = {root_joint!r}: allowed values are {', '.join(ROOT_JOINTS)}")
+    geo = geometry(occ)
+    spec = mujoco.MjSpec()
+    spec.modelname = f"vom_n{n}"
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.autolimits = True
+    opt = spec.option
+    opt.timestep = timestep
+    opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    opt.gravity = [0.0, 0.0, -occ.gravity if occ.gravity_on else 0.0]
+    opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    spec.visual.global_.offwidth = 1280
+    spec.visual.global_.offheight = 720
+
+    world = spec.worldbody
+    world.add_light(name="key", pos=[1.0, -2.0, 2.0], dir=[-0.4, 0.8, -0.6])
+    world.add_camera(name="side", pos=[0.0, -2.2, -0.1], xyaxes=[1, 0, 0, 0, 0, 1])
+    world.add_camera(name="front", pos=[2.2, 0.0, -0.1], xyaxes=[0, 1, 0, 0, 0, 1])
+    world.add_camera(name="oblique", pos=[1.6, -1.6, 0.5],
+                     xyaxes=[0.7071, 0.7071, 0, -0.15, 0.15, 0.977])
+
+    bodies = {}
+    par = parents(n, root)
+    colors = [[0.55, 0.6, 0.75, 1], [0.6, 0.65, 0.8, 1], [0.5, 0.55, 0.7, 1],
+              [0.45, 0.5, 0.65, 1], [0.4, 0.45, 0.6, 1]]
+    order = [root] + sorted(par, key=lambda i: abs(i - root))
+    for i in order:
+        el = occ.elements[i - 1]
+        if i == root:
+            body = world.add_body(name=f"element{i}", pos=[0.0, 0.0, 0.0])
+            if root_joint == "free":
+                body.add_freejoint(name="root")
+            else:
+                for axis, name in zip(np.eye(3), ("root_x", "root_y", "root_z")):
+                    body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=_mj(axis))
+                for axis, name in zip((2, 1, 0), ("root_yaw", "root_pitch", "root_roll")):
+                    body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE,
+                                   axis=_mj(np.eye(3)[axis]))
+        else:
+            p = par[i]
+            body = bodies[p].add_body(name=f"element{i}", pos=_mj(geo.com[i - 1] - geo.com[p - 1]))
+            # Joint between elements min(i, p) (above) and max(i, p) (below).
+            j = min(i, p)
+            point = geo.joint_upper[j - 1] if i > p else geo.joint_lower[j - 1]
+            body.add_joint(name=f"joint{j}", type=mujoco.mjtJoint.mjJNT_BALL, pos=_mj(point))
+        _set_inertia(body, el.mass, el.inertia)
+        wide = 6.5 * IN if i <= 3 else 2.5 * IN
+        deep = 4.5 * IN if i <= 3 else 2.5 * IN
+        _visual(body, [deep, wide, el.length / 2], colors[(i - 1) % len(colors)], f"element{i}_geom")
+        if i < n:
+            body.add_site(name=f"joint{i}_site", pos=_mj(geo.joint_lower[i - 1]), size=[0.01, 0, 0])
+        body.add_site(name=f"element{i}_com", pos=[0, 0, 0], size=[0.012, 0, 0],
+                      rgba=[0.9, 0.3, 0.2, 1])
+        bodies[i] = body
+
+    chest = bodies[1]
+    chest.add_site(name="nt", pos=_mj(geo.nt), size=[0.012, 0, 0], rgba=[0.2, 0.7, 0.3, 1])
+    head = chest.add_body(name="head", pos=_mj(geo.head))
+    for axis, name in zip(np.eye(3), ("neck_x", "neck_y", "neck_z")):
+        head.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=_mj(axis))
+    head.add_joint(name="nh", type=mujoco.mjtJoint.mjJNT_BALL, pos=_mj(geo.nh))
+    _set_inertia(head, occ.head.mass, occ.head.inertia)
+    _visual(head, [4.25 * IN, 3.0 * IN, 6.0 * IN], [0.85, 0.7, 0.6, 1], "head_geom")
+    head.add_site(name="nh_site", pos=_mj(geo.nh), size=[0.012, 0, 0], rgba=[0.2, 0.7, 0.3, 1])
+    head.add_site(name="head_com", pos=[0, 0, 0], size=[0.012, 0, 0], rgba=[0.9, 0.3, 0.2, 1])
+    tendon = spec.add_tendon(name="neck", width=0.025, rgba=[0.8, 0.6, 0.5, 1])
+    tendon.wrap_site("nt")
+    tendon.wrap_site("nh_site")
+
+    if forces == "reference":
+        for name, muscle in muscle_elements(occ):
+            act = spec.add_actuator(name=f"muscle_{name}", target="neck_x")
+            act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            act.dyntype = mujoco.mjtDyn.mjDYN_USER
+            act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            act.gainprm[0] = 0.0
+            act.biastype = mujoco.mjtBias.mjBIAS_NONE
+            if name == "neck_length":
+                act.actlimited = True
+                act.actrange = [-1e12, 0.0]
+        acc = spec.add_actuator(name="dissipation", target="neck_x")
+        acc.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        acc.dyntype = mujoco.mjtDyn.mjDYN_USER
+        acc.gainprm[0] = 0.0
+    return spec
+
+
+def build_model(occ: Occupant, **kwargs) -> mujoco.MjModel:
+    """Compile the occupant's MjSpec (see build_spec for the options)."""
+    return build_spec(occ, **kwargs).compile()
+
+
+def to_xml(occ: Occupant, **kwargs) -> str:
+    """The occupant's MJCF text."""
+    spec = build_spec(occ, **kwargs)
+    spec.compile()
+    return spec.to_xml()

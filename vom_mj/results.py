@@ -1,0 +1,114 @@
+"""Results stage: time histories in Bowman's conventions from a recorded trajectory.
+
+Angles are reported in Bowman's frames and signs (SPEC §2) and kept in SI here (rad, m, N m,
+J); reports convert units for display. Energy is split by law; momentum is about Bowman's
+inertial origin; eps figures follow SPEC §7.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from . import kinematics as kin
+from .simulate import Simulation, Trajectory
+
+
+def energy_and_momentum(sim: Simulation) -> dict[str, object]:
+    """Kinetic and gravity energy (J), linear and angular momentum (Bowman axes, about the
+    origin) of the state in sim.d, with per-body magnitudes for the eps denominators."""
+    m, d = sim.m, sim.d
+    lay = sim.laws.layout
+    mv = np.zeros(m.nv)
+    mujoco.mj_mulM(m, d, mv, d.qvel)
+    kinetic = 0.5 * float(d.qvel @ mv)
+    g = -m.opt.gravity[2]
+    jp = np.zeros((3, m.nv))
+    jr = np.zeros((3, m.nv))
+    p_tot = np.zeros(3)
+    h_tot = np.zeros(3)
+    p_abs = 0.0
+    h_abs = 0.0
+    gravity = 0.0
+    for b in lay.elements + [lay.head]:
+        mujoco.mj_jacBody(m, d, jp, jr, b)
+        mass = m.body_mass[b]
+        v = jp @ d.qvel
+        w = jr @ d.qvel
+        r = d.xpos[b]
+        rot = d.xmat[b].reshape(3, 3)
+        inertia = rot @ np.diag(m.body_inertia[b]) @ rot.T
+        p = mass * v
+        h = np.cross(r, p) + inertia @ w
+        p_tot += p
+        h_tot += h
+        p_abs += float(np.linalg.norm(p))
+        h_abs += float(np.linalg.norm(h))
+        gravity += mass * g * r[2]
+    return {
+        "kinetic": kinetic,
+        "gravity": gravity,
+        "P": kin.C @ p_tot,
+        "H": kin.C @ h_tot,
+        "P_abs": p_abs,
+        "H_abs": h_abs,
+    }
+
+
+def histories(sim: Simulation, traj: Trajectory, every: int = 1) -> dict[str, np.ndarray]:
+    """Per-sample outputs (SI, Bowman conventions) at every `every`-th recorded step.
+
+    Keys: time; euler (k, n+1, 3) inertial yaw, pitch, roll of elements then head; relative
+    (k, n+1, 3) w.r.t. element 1 (head last); position (k, n+1, 3); neck (k, 3) s in e_1;
+    joint quantities '<joint>.<name>' and their rates '<joint>.<name>_dot'; moments
+    '<joint>.M_<law>'; energy per law 'E_<law>'; E_kinetic, E_gravity, E_dissipated, E_total;
+    P, H (k, 3); eps_E, eps_P (k, 3), eps_H (k, 3).
+    """
+    m, d = sim.m, sim.d
+    lay = sim.laws.layout
+    bodies = lay.elements + [lay.head]
+    rows = range(0, len(traj.time), every)
+    out: dict[str, list] = {}
+
+    def put(key, value):
+        out.setdefault(key, []).append(value)
+
+    saved = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time)
+    try:
+        with sim.installed():
+            for k in rows:
+                sim.set_state(traj.qpos[k], traj.qvel[k], traj.act[k], traj.time[k])
+                mujoco.mj_forward(m, d)
+                ev = sim.laws.evaluate(d)
+                mats = [kin.bowman_matrix(d.xmat[b]) for b in bodies]
+                put("time", traj.time[k])
+                put("euler", [kin.euler_from_matrix(a) for a in mats])
+                put("relative", [kin.relative_euler(mats[0], a) for a in mats])
+                put("position", [kin.C @ d.xpos[b] for b in bodies])
+                s, _ = lay.neck(d)
+                put("neck", s)
+                for js in ev.joints:
+                    for name, value in js.values.items():
+                        put(f"{js.name}.{name}", value)
+                    for name, value in js.rates.items():
+                        put(f"{js.name}.{name}_dot", value)
+                    for law, value in js.moments.items():
+                        put(f"{js.name}.M_{law}", value)
+                for law, value in ev.potential().items():
+                    put(f"E_{law}", value)
+                em = energy_and_momentum(sim)
+                for key in ("kinetic", "gravity", "P", "H", "P_abs", "H_abs"):
+                    put(key if key in ("P", "H", "P_abs", "H_abs") else f"E_{key}", em[key])
+                diss = float(d.act[lay.act_dissipation]) if lay.act_dissipation >= 0 else 0.0
+                put("E_dissipated", diss)
+    finally:
+        sim.set_state(*saved)
+    res = {key: np.asarray(value) for key, value in out.items()}
+    stored = [key for key in res if key.startswith("E_") and key != "E_dissipated"]
+    res["E_total"] = sum(res[key] for key in stored)
+    e0 = res["E_total"][0] + res["E_dissipated"][0]
+    scale = abs(e0) if e0 != 0 else 1.0
+    res["eps_E"] = np.abs(res["E_total"] + res["E_dissipated"] - e0) / scale
+    res["eps_P"] = np.abs(res["P"] - res["P"][0]) / np.maximum(res["P_abs"], 1e-300)[:, None]
+    res["eps_H"] = np.abs(res["H"] - res["H"][0]) / np.maximum(res["H_abs"], 1e-300)[:, None]
+    return res
