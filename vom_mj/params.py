@@ -150,6 +150,15 @@ class Occupant:
     def n(self) -> int:
         return len(self.elements)
 
+    def truncated(self, n: int) -> "Occupant":
+        """A copy with only the top n elements (and their n-1 joints)."""
+        if not 1 <= n <= self.n:
+            raise ParameterError(f"n = {n}: allowed range is 1..{self.n}")
+        occ = self.copy()
+        occ.elements = occ.elements[:n]
+        occ.joints = occ.joints[:n - 1]
+        return occ
+
     def copy(self) -> "Occupant":
         return copy.deepcopy(self)
 
