@@ -104,13 +104,15 @@ def _visual(body, size, rgba, name):
 
 
 def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
-               timestep: float = 1e-4, forces: str = "reference") -> mujoco.MjSpec:
+               timestep: float = 1e-4, forces: str = "reference", refs=None) -> mujoco.MjSpec:
     """The occupant as an MjSpec.
 
     root: element (1..n) at the top of the kinematic tree (forcing needs the forced element
     there). root_joint: "free" or "bowman" (x, y, z slides then yaw, pitch, roll hinges).
     forces: "reference" adds `user`-dynamics actuators whose act states are the Maxwell forces
-    (the Python reference fills in forces and rates); other paths extend the spec.
+    (the Python reference fills in forces and rates); "plugin" configures the engine plugin
+    (vom_mj.plugin) from the occupant and the elastic references `refs` (physics.References;
+    None: the references of the straight reference posture).
     """
     occ.validate()
     n = occ.n
@@ -186,7 +188,11 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
     tendon.wrap_site("nt")
     tendon.wrap_site("nh_site")
 
-    if forces == "reference":
+    if forces == "plugin":
+        from .plugin import add_plugin
+
+        add_plugin(spec, occ, refs)
+    elif forces == "reference":
         for name, muscle in muscle_elements(occ):
             act = spec.add_actuator(name=f"muscle_{name}", target="neck_x")
             act.trntype = mujoco.mjtTrn.mjTRN_JOINT
@@ -201,6 +207,8 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
         acc.trntype = mujoco.mjtTrn.mjTRN_JOINT
         acc.dyntype = mujoco.mjtDyn.mjDYN_USER
         acc.gainprm[0] = 0.0
+    else:
+        raise ValueError(f"forces = {forces!r}: allowed values are reference, plugin")
     return spec
 
 
