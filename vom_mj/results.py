@@ -62,7 +62,8 @@ def histories(sim: Simulation, traj: Trajectory, every: int = 1) -> dict[str, np
     (k, n+1, 3) w.r.t. element 1 (head last); position (k, n+1, 3); neck (k, 3) s in e_1;
     joint quantities '<joint>.<name>' and their rates '<joint>.<name>_dot'; moments
     '<joint>.M_<law>'; energy per law 'E_<law>'; E_kinetic, E_gravity, E_dissipated, E_total;
-    P, H (k, 3); eps_E, eps_P (k, 3), eps_H (k, 3).
+    P, H (k, 3); eps_E, eps_P (k, 3), eps_H (k, 3); neck.F (N, positive pushes the head
+    away) and neck.F_e1 (its components in e_1).
     """
     m, d = sim.m, sim.d
     lay = sim.laws.layout
@@ -104,6 +105,9 @@ def histories(sim: Simulation, traj: Trajectory, every: int = 1) -> dict[str, np
     finally:
         sim.set_state(*saved)
     res = {key: np.asarray(value) for key, value in out.items()}
+    # Neck force: every law on the neck length (Kelvin + muscle), along l; and in e_1.
+    res["neck.F"] = sum(res[key] for key in res if key.startswith("length.M_"))
+    res["neck.F_e1"] = res["neck.F"][:, None] * res["neck"] / np.linalg.norm(res["neck"], axis=1)[:, None]
     stored = [key for key in res if key.startswith("E_") and key != "E_dissipated"]
     res["E_total"] = sum(res[key] for key in stored)
     e0 = res["E_total"][0] + res["E_dissipated"][0]
