@@ -1,0 +1,92 @@
+"""The generator: tree shape, geometry, and coordinate-free dynamics whatever the root."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from vom_mj import kinematics as kin
+from vom_mj import model, params, results, simulate, state
+
+
+@pytest.fixture(scope="module")
+def occ():
+    return params.default_occupant()
+
+
+def _posture(occ, seed=0):
+    rng = np.random.default_rng(seed)
+    p = state.Posture.upright(occ)
+    p.euler = rng.uniform(-0.2, 0.2, (occ.n + 1, 3))
+    if occ.n >= 4:
+        p.euler[3, 1] += np.pi / 2
+    p.euler_rates = rng.uniform(-4, 4, (occ.n + 1, 3))
+    p.position = np.array([0.1, -0.05, 0.2])
+    p.velocity = np.array([1.0, 0.5, -0.3])
+    p.neck = np.array([occ.neck.l_eq * 1.01, 0.3, -0.5])
+    p.neck_rates = np.array([0.05, 1.0, 2.0])
+    return p
+
+
+def test_dof_counts(occ):
+    """MuJoCo's dofs are as many as Bowman's generalized coordinates, N = 12 + 3(n - 1)."""
+    for n in (1, 2, 3):
+        assert model.build_model(occ.truncated(n)).nv == 12 + 3 * (n - 1)
+    assert model.build_model(params.default_occupant(legs=True)).nv == 12 + 3 * 4
+
+
+def test_joint_points_coincide(occ):
+    """Both halves of every torso joint sit at one point, in any posture."""
+    sim = simulate.Simulation(occ, _posture(occ))
+    geo = model.geometry(occ)
+    d = sim.d
+    for i in range(occ.n - 1):
+        a, b = sim.laws.layout.elements[i], sim.laws.layout.elements[i + 1]
+        pa = d.xpos[a] + d.xmat[a].reshape(3, 3) @ (kin.C @ geo.joint_lower[i])
+        pb = d.xpos[b] + d.xmat[b].reshape(3, 3) @ (kin.C @ geo.joint_upper[i])
+        np.testing.assert_allclose(pa, pb, atol=1e-12)
+    # Neck: N-H minus N-T is the neck vector in e_1.
+    c1 = d.xmat[sim.laws.layout.elements[0]].reshape(3, 3)
+    h = d.xmat[sim.laws.layout.head].reshape(3, 3)
+    nt = d.xpos[sim.laws.layout.elements[0]] + c1 @ (kin.C @ geo.nt)
+    nh = d.xpos[sim.laws.layout.head] + h @ (kin.C @ geo.nh)
+    s, _ = sim.laws.layout.neck(d)
+    np.testing.assert_allclose(kin.bowman_axes(c1.reshape(9)) @ (nh - nt), s, atol=1e-12)
+
+
+def test_posture_round_trip(occ):
+    p = _posture(occ, 3)
+    sim = simulate.Simulation(occ, p)
+    got = state.read(sim.m, sim.d, occ)
+    np.testing.assert_allclose(got["euler"], p.euler, atol=1e-12)
+    np.testing.assert_allclose(got["position"][0], p.position, atol=1e-12)
+    np.testing.assert_allclose(got["neck"], kin.neck_vector(*p.neck), atol=1e-12)
+
+
+@pytest.mark.parametrize("root,root_joint", [(1, "bowman"), (2, "free"), (3, "bowman"), (3, "free")])
+def test_root_choice_gives_same_motion(occ, root, root_joint):
+    """The dynamics are coordinate-free: re-rooting the tree changes nothing observable."""
+    p = _posture(occ, 1)
+    ref = simulate.Simulation(occ, p)
+    alt = simulate.Simulation(occ, p, root=root, root_joint=root_joint)
+    ra = results.histories(ref, ref.run(0.02), every=50)
+    rb = results.histories(alt, alt.run(0.02), every=50)
+    np.testing.assert_allclose(rb["euler"], ra["euler"], atol=1e-9)
+    np.testing.assert_allclose(rb["position"], ra["position"], atol=1e-10)
+    np.testing.assert_allclose(rb["neck"], ra["neck"], atol=1e-10)
+
+
+def test_legs_model_loads_from_xml():
+    occ5 = params.default_occupant(legs=True)
+    xml = model.to_xml(occ5, forces="reference")
+    m = mujoco.MjModel.from_xml_string(xml)
+    assert m.nbody == 1 + 5 + 1
+    geo = model.geometry(occ5)
+    # The hip sits where the file says, not at Bowman's default (-t3, l3/2).
+    np.testing.assert_allclose(geo.joint_lower[2], [occ5.hip[0], 0.0, occ5.hip[1]])
+
+
+def test_bad_root(occ):
+    with pytest.raises(ValueError, match="root = 4: allowed range is 1..3"):
+        model.build_spec(occ, root=4)
+    with pytest.raises(ValueError, match="root_joint"):
+        model.build_spec(occ, root_joint="hinge")
