@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -37,10 +39,15 @@ class Quantity:
 _Z3 = np.zeros(3)
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross costs ~40 us per call in this hot path)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _angle_between(p: np.ndarray, q: np.ndarray) -> tuple[float, np.ndarray]:
     """acos(p.q) for unit p fixed in a and q fixed in b; gradient w.r.t. w_a - w_b."""
-    cr = np.cross(p, q)
-    s = float(np.linalg.norm(cr))
+    cr = cross(p, q)
+    s = math.sqrt(float(cr @ cr))
     angle = float(np.arctan2(s, p @ q))
     g = -cr / s if s > _TINY else np.zeros(3)
     return angle, g
@@ -110,7 +117,7 @@ def heading(a: np.ndarray, b: np.ndarray, ta: float, la: float, tb: float) -> Qu
     u = ta * a[0] - 0.5 * la * a[2]
     nn = float(u @ b[1])
     dd = -tb + float(u @ b[0])
-    g = _atan2_grad(nn, dd, np.cross(u, b[1]), np.cross(u, b[0]))
+    g = _atan2_grad(nn, dd, cross(u, b[1]), cross(u, b[0]))
     return Quantity(float(np.arctan2(nn, dd)), g, _Z3)
 
 
@@ -121,7 +128,7 @@ def twist(a: np.ndarray, b: np.ndarray) -> Quantity:
     """
     nn = float(b[0] @ a[1])
     dd = float(b[0] @ a[0])
-    g = _atan2_grad(nn, dd, np.cross(a[1], b[0]), np.cross(a[0], b[0]))
+    g = _atan2_grad(nn, dd, cross(a[1], b[0]), cross(a[0], b[0]))
     return Quantity(float(np.arctan2(nn, dd)), g, _Z3)
 
 
@@ -178,7 +185,7 @@ def nt_elastic(s: np.ndarray, s0: np.ndarray) -> Quantity:
 def _head_dot_neck(p: np.ndarray, c1: np.ndarray, s: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
     """p . L for p fixed in the head and L = s in e_1 (c1 = chest axes); value and gradients."""
     vec = c1.T @ s
-    return float(p @ vec), np.cross(p, vec), c1 @ p
+    return float(p @ vec), cross(p, vec), c1 @ p
 
 
 def _head_dot_unit_neck(p, c1, s):
@@ -199,7 +206,7 @@ def nh_bending(h: np.ndarray, c1: np.ndarray, s: np.ndarray) -> Quantity:
     """R' = acos(-k_h . l/l) at N-H; gradient w.r.t. w_head - w_chest and sdot."""
     p = -h[2]
     cosv, g, gs = _head_dot_unit_neck(p, c1, s)
-    sin_v = float(np.linalg.norm(np.cross(p, c1.T @ s))) / float(np.linalg.norm(s))
+    sin_v = float(np.linalg.norm(cross(p, c1.T @ s))) / float(np.linalg.norm(s))
     return _acos_of(cosv, g, gs, sin_v)
 
 
@@ -214,7 +221,7 @@ def nh_elastic(h: np.ndarray, c1: np.ndarray, s: np.ndarray, c0: np.ndarray) -> 
     """S' = acos(c . c0), c = l/l in e_h components, c0 its value at t = 0 (4.7.45-46)."""
     v = h.T @ np.asarray(c0, dtype=float)
     cosv, g, gs = _head_dot_unit_neck(v, c1, s)
-    sin_v = float(np.linalg.norm(np.cross(v, c1.T @ s))) / float(np.linalg.norm(s))
+    sin_v = float(np.linalg.norm(cross(v, c1.T @ s))) / float(np.linalg.norm(s))
     return _acos_of(cosv, g, gs, sin_v)
 
 
@@ -231,7 +238,7 @@ def head_twist(h: np.ndarray, c1: np.ndarray) -> Quantity:
     """
     nn = float(h[0] @ c1[1])
     dd = float(h[0] @ c1[0])
-    g = _atan2_grad(nn, dd, np.cross(h[0], c1[1]), np.cross(h[0], c1[0]))
+    g = _atan2_grad(nn, dd, cross(h[0], c1[1]), cross(h[0], c1[0]))
     return Quantity(float(np.arctan2(nn, dd)), g, _Z3)
 
 
