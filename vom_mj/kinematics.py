@@ -91,7 +91,7 @@ def relative_euler(a_ref: np.ndarray, a_body: np.ndarray) -> np.ndarray:
 
 def euler_rates_to_omega(angles: np.ndarray, rates: np.ndarray) -> np.ndarray:
     """Body-frame angular velocity (alpha, beta, gamma) of SPEC §2 from Euler angles and rates."""
-    psi, theta, phi = angles
+    _, theta, phi = angles
     dpsi, dtheta, dphi = rates
     sth, cth = np.sin(theta), np.cos(theta)
     sph, cph = np.sin(phi), np.cos(phi)

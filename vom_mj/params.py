@@ -150,7 +150,7 @@ class Occupant:
     def n(self) -> int:
         return len(self.elements)
 
-    def truncated(self, n: int) -> "Occupant":
+    def truncated(self, n: int) -> Occupant:
         """A copy with only the top n elements (and their n-1 joints)."""
         if not 1 <= n <= self.n:
             raise ParameterError(f"n = {n}: allowed range is 1..{self.n}")
@@ -159,10 +159,10 @@ class Occupant:
         occ.joints = occ.joints[:n - 1]
         return occ
 
-    def copy(self) -> "Occupant":
+    def copy(self) -> Occupant:
         return copy.deepcopy(self)
 
-    def validate(self) -> "Occupant":
+    def validate(self) -> Occupant:
         """Raise ParameterError naming the first value outside its allowed range."""
         if self.n < 1:
             raise ParameterError("element: at least one torso element is required")

@@ -34,8 +34,10 @@ class Layout:
     act_dissipation: int  # act address of the dissipated-energy accumulator (-1: none)
 
     @classmethod
-    def of(cls, m: mujoco.MjModel, occ: Occupant) -> "Layout":
-        bid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
+    def of(cls, m: mujoco.MjModel, occ: Occupant) -> Layout:
+        def bid(name):
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+
         jx = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "neck_x")
         names = [name for name, _ in muscle_elements(occ)]
         first = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"muscle_{names[0]}") if names else -1
@@ -69,7 +71,7 @@ class References:
     psih0: float           # head-torso twist
 
     @classmethod
-    def of(cls, m: mujoco.MjModel, d: mujoco.MjData, layout: Layout) -> "References":
+    def of(cls, m: mujoco.MjModel, d: mujoco.MjData, layout: Layout) -> References:
         mujoco.mj_kinematics(m, d)
         axes = [kin.bowman_axes(d.xmat[b]) for b in layout.elements]
         h = kin.bowman_axes(d.xmat[layout.head])
@@ -131,7 +133,9 @@ class Laws:
         return self.refs
 
     # -- the laws ------------------------------------------------------------------------------
-    def _muscle(self, js, name, quantity, rate, act, tau):
+    def _muscle(self, js, name, rate, act) -> tuple[float, float]:
+        """Maxwell element on a quantity: its force (the state) and dissipation rate; stores
+        the force rate for act_dyn. (0, 0) where the element is inactive."""
         muscle = self.muscles.get(name)
         if muscle is None:
             return 0.0, 0.0
@@ -145,7 +149,6 @@ class Laws:
         self._act_dot[idx] = fdot
         js.moments["muscle"] = force
         js.energy["maxwell"] = laws.maxwell_energy(force, muscle.k)
-        tau(force)
         return force, laws.maxwell_dissipation(force, muscle.c)
 
     @staticmethod
@@ -208,12 +211,9 @@ class Laws:
             mw, p4 = self._elastic(js, "elastic_twist", j.elastic_twist_k, j.elastic_twist_c,
                                    psi.value - refs.psi0[i], psidot)
             tau = tau + mw * psi.g
-            acc = [tau]
-            _, p5 = self._muscle(js, f"joint{i + 1}_bending", r, rdot, act,
-                                 lambda f: acc.append(f * r.g))
-            _, p6 = self._muscle(js, f"joint{i + 1}_twist", psi, psidot, act,
-                                 lambda f: acc.append(f * psi.g))
-            tau = sum(acc)
+            fb, p5 = self._muscle(js, f"joint{i + 1}_bending", rdot, act)
+            ft, p6 = self._muscle(js, f"joint{i + 1}_twist", psidot, act)
+            tau = tau + fb * r.g + ft * psi.g
             qfrc += (self._jr[i] - self._jr[i + 1]).T @ tau
             power += p1 + p2 + p3 + p4 + p5 + p6
             joints.append(js)
@@ -247,7 +247,8 @@ class Laws:
                               sn.value, sdot_)
         add(sn, me)
         power += p
-        _, p = self._muscle(js, "nt_bending", r, rdot, act, lambda f: add(r, f))
+        f, p = self._muscle(js, "nt_bending", rdot, act)
+        add(r, f)
         power += p
         joints.append(js)
 
@@ -269,7 +270,8 @@ class Laws:
                               sn.value, sdot_)
         add(sn, me)
         power += p
-        _, p = self._muscle(js, "nh_bending", r, rdot, act, lambda f: add(r, f))
+        f, p = self._muscle(js, "nh_bending", rdot, act)
+        add(r, f)
         power += p
         joints.append(js)
 
@@ -284,7 +286,8 @@ class Laws:
                               psi.value - refs.psih0, psidot)
         add(psi, mw)
         power += p
-        _, p = self._muscle(js, "ht_twist", psi, psidot, act, lambda f: add(psi, f))
+        f, p = self._muscle(js, "ht_twist", psidot, act)
+        add(psi, f)
         power += p
         joints.append(js)
 
@@ -295,7 +298,8 @@ class Laws:
         mk, p = self._elastic(js, "kelvin", occ.neck.k, occ.neck.c, ln.value - occ.neck.l_eq, ldot)
         add(ln, mk)
         power += p
-        _, p = self._muscle(js, "neck_length", ln, ldot, act, lambda f: add(ln, f))
+        f, p = self._muscle(js, "neck_length", ldot, act)
+        add(ln, f)
         power += p
         joints.append(js)
 

@@ -77,7 +77,7 @@ class Simulation:
         if not duration > 0:
             raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
         m, d = self.m, self.d
-        steps = int(round(duration / m.opt.timestep))
+        steps = round(duration / m.opt.timestep)
         t = np.empty(steps + 1)
         qpos = np.empty((steps + 1, m.nq))
         qvel = np.empty((steps + 1, m.nv))

@@ -15,8 +15,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from . import kinematics as kin
-from .physics import Layout
 from .params import Occupant
+from .physics import Layout
 
 
 @dataclass
@@ -31,7 +31,7 @@ class Posture:
     neck_rates: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @classmethod
-    def upright(cls, occ: Occupant) -> "Posture":
+    def upright(cls, occ: Occupant) -> Posture:
         """All elements and the head upright, neck straight at l_eq; legs seated if present."""
         euler = np.zeros((occ.n + 1, 3))
         if occ.n >= 4:
