@@ -1,0 +1,898 @@
+"""Parameter sweeps: many crashes of one scenario, one summary row per case.
+
+A sweep file (TOML) names a scenario and the parameters to vary, as a full grid or a seeded
+random sample; `vom sweep FILE` runs every case with `mujoco.rollout` across threads (locally)
+or on a Dask cluster (`--engine dask`), and writes one table of the inputs and summary outputs
+of every case. A case that fails (a bad parameter, a divergence) gets status `failed` and its
+reason; the others go on. Results stream to disk chunk by chunk, so memory does not grow with
+the number of cases, and the table is written to a temporary file and renamed at the end.
+
+Sweep file::
+
+    scenario = "free"            # built-in name or scenario file (relative to this file)
+    method = "random"            # "grid" or "random"
+    samples = 200                # random: number of cases
+    seed = 1                     # random: the sample is a function of (seed, case index)
+    [set]                        # fixed scenario settings for every case (--set keys)
+    duration = 0.1
+    [parameters]                 # varied settings (--set keys)
+    stop_scale = { distribution = "loguniform", low = 0.5, high = 2.0 }
+    muscle_level = { values = [0.0, 0.5, 1.0] }                        # grid list / choice
+    chest_pitch_deg = { low = -30.0, high = -10.0, num = 5 }           # grid linspace
+    head_roll_rate = { distribution = "normal", mean = 20.0, std = 4.0 }
+
+Grid parameters take `values = [...]` or `low`, `high`, `num` (and `spacing = "log"`); random
+ones take `distribution` = uniform (low, high), loguniform (low, high), normal (mean, std) or
+choice (values). Random case i draws from numpy's PCG64 seeded with (seed, i), so a case's
+inputs do not depend on the engine, the threads or how cases are grouped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import itertools
+import json
+import math
+import os
+import tempfile
+import time
+import tomllib
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import click
+import mujoco
+import numpy as np
+
+# ---------------------------------------------------------------------------------------------
+# The sweep file
+
+
+class SweepFileError(ValueError):
+    """A malformed sweep file: names the file, the key and what is allowed."""
+
+    def __init__(self, source: str, key: str, message: str):
+        super().__init__(f"{source}: {key}: {message}")
+        self.source = source
+        self.key = key
+
+
+METHODS = ("grid", "random")
+DISTRIBUTIONS = {
+    "uniform": ("low", "high"),
+    "loguniform": ("low", "high"),
+    "normal": ("mean", "std"),
+    "choice": ("values",),
+}
+TOP_KEYS = ("scenario", "method", "samples", "seed", "set", "parameters", "chunk")
+
+
+def _number(source, key, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SweepFileError(source, key, f"{value!r} is not a finite number")
+    return float(value)
+
+
+def _values(source, key, value) -> tuple:
+    if not isinstance(value, list) or not value:
+        raise SweepFileError(source, key, "expected a non-empty list of values")
+    for v in value:
+        if not isinstance(v, (bool, int, float, str)):
+            raise SweepFileError(source, key, f"{v!r}: values must be numbers, booleans or strings")
+    return tuple(value)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One varied setting: its `--set` key, and how its values are made.
+
+    kind: "values" (a list: grid axis or choice), "linspace"/"logspace" (grid), or one of
+    DISTRIBUTIONS for random samples; args holds the numbers.
+    """
+
+    key: str
+    kind: str
+    args: tuple
+
+    def grid(self) -> tuple:
+        if self.kind == "values":
+            return self.args
+        low, high, num = self.args
+        if self.kind == "logspace":
+            return tuple(float(x) for x in np.geomspace(low, high, int(num)))
+        return tuple(float(x) for x in np.linspace(low, high, int(num)))
+
+    def sample(self, rng: np.random.Generator):
+        if self.kind in ("values", "choice"):
+            return self.args[int(rng.integers(len(self.args)))]
+        a, b = self.args
+        if self.kind == "uniform":
+            return float(rng.uniform(a, b))
+        if self.kind == "loguniform":
+            return float(math.exp(rng.uniform(math.log(a), math.log(b))))
+        return float(rng.normal(a, b))
+
+
+def _parameter(source: str, method: str, key: str, table) -> Parameter:
+    where = f"parameters.{key}"
+    if not isinstance(table, dict):
+        raise SweepFileError(source, where, "expected a table, e.g. { values = [1, 2] } or "
+                             "{ distribution = \"uniform\", low = 0, high = 1 }")
+    if method == "grid":
+        allowed = {"values", "low", "high", "num", "spacing"}
+        for k in table:
+            if k not in allowed:
+                raise SweepFileError(source, f"{where}.{k}", "unknown key; a grid parameter "
+                                     f"takes {', '.join(sorted(allowed))}")
+        if "values" in table:
+            if set(table) != {"values"}:
+                raise SweepFileError(source, where, "give either values or low/high/num")
+            return Parameter(key, "values", _values(source, f"{where}.values", table["values"]))
+        for k in ("low", "high", "num"):
+            if k not in table:
+                raise SweepFileError(source, where, f"missing key '{k}' (grid: values, or "
+                                     "low, high, num)")
+        low = _number(source, f"{where}.low", table["low"])
+        high = _number(source, f"{where}.high", table["high"])
+        num = table["num"]
+        if isinstance(num, bool) or not isinstance(num, int) or num < 1:
+            raise SweepFileError(source, f"{where}.num", f"{num!r}: allowed is an integer >= 1")
+        if num > 1 and not low < high:
+            raise SweepFileError(source, where, f"empty range: low = {low:g} must be < high = "
+                                 f"{high:g}")
+        spacing = table.get("spacing", "linear")
+        if spacing not in ("linear", "log"):
+            raise SweepFileError(source, f"{where}.spacing", f"{spacing!r}: allowed values are "
+                                 "linear, log")
+        if spacing == "log" and low <= 0:
+            raise SweepFileError(source, f"{where}.low", "log spacing needs low > 0")
+        return Parameter(key, "logspace" if spacing == "log" else "linspace", (low, high, num))
+
+    dist = table.get("distribution", "choice" if "values" in table else None)
+    if dist is None:
+        raise SweepFileError(source, where, "missing key 'distribution'; allowed are "
+                             f"{', '.join(DISTRIBUTIONS)} (or values = [...] for a choice)")
+    if dist not in DISTRIBUTIONS:
+        raise SweepFileError(source, f"{where}.distribution", f"{dist!r} is not a known "
+                             f"distribution; allowed are {', '.join(DISTRIBUTIONS)}")
+    need = DISTRIBUTIONS[dist]
+    for k in table:
+        if k != "distribution" and k not in need:
+            raise SweepFileError(source, f"{where}.{k}", f"unknown key for a {dist} "
+                                 f"distribution; it takes {', '.join(need)}")
+    for k in need:
+        if k not in table:
+            raise SweepFileError(source, where, f"missing key '{k}' ({dist} takes "
+                                 f"{', '.join(need)})")
+    if dist == "choice":
+        return Parameter(key, "choice", _values(source, f"{where}.values", table["values"]))
+    a = _number(source, f"{where}.{need[0]}", table[need[0]])
+    b = _number(source, f"{where}.{need[1]}", table[need[1]])
+    if dist == "normal":
+        if not b > 0:
+            raise SweepFileError(source, f"{where}.std", f"{b:g}: allowed range is > 0")
+    else:
+        if not a < b:
+            raise SweepFileError(source, where, f"empty range: low = {a:g} must be < high = "
+                                 f"{b:g}")
+        if dist == "loguniform" and a <= 0:
+            raise SweepFileError(source, f"{where}.low", f"{a:g}: loguniform needs low > 0")
+    return Parameter(key, dist, (a, b))
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed, validated sweep: everything a worker needs to rebuild any case by index."""
+
+    source: str
+    scenario: str                # built-in name or resolved file path
+    method: str
+    parameters: tuple[Parameter, ...]
+    fixed: tuple[tuple[str, object], ...] = ()
+    samples: int = 0
+    seed: int = 0
+    chunk: int = 16              # cases per rollout call
+
+    @property
+    def size(self) -> int:
+        if self.method == "random":
+            return self.samples
+        return math.prod(len(p.grid()) for p in self.parameters)
+
+    def case(self, index: int) -> dict[str, object]:
+        """The varied settings of case `index` (0-based); a function of the index alone."""
+        if not 0 <= index < self.size:
+            raise IndexError(f"case {index} outside 0..{self.size - 1}")
+        if self.method == "random":
+            rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([self.seed, index])))
+            return {p.key: p.sample(rng) for p in self.parameters}
+        out = {}
+        rest = index
+        for p in reversed(self.parameters):  # the last parameter varies fastest
+            axis = p.grid()
+            rest, k = divmod(rest, len(axis))
+            out[p.key] = axis[k]
+        return dict(reversed(list(out.items())))
+
+    def settings(self, index: int) -> dict[str, object]:
+        """All scenario settings of case `index`: the fixed ones, then the varied ones."""
+        return {**dict(self.fixed), **self.case(index)}
+
+
+def parse_sweep(doc: dict, source: str = "<sweep>", base: Path | None = None,
+                scenario_keys: Callable[[str], dict[str, str]] | None = None) -> Sweep:
+    """Validate a sweep document; raise SweepFileError naming the first bad key."""
+    for key in doc:
+        if key not in TOP_KEYS:
+            raise SweepFileError(source, key, f"unknown key; allowed keys are {', '.join(TOP_KEYS)}")
+    if "scenario" not in doc:
+        raise SweepFileError(source, "scenario", "missing: name a built-in scenario "
+                             f"({', '.join(builtin_names())}) or a scenario file")
+    scenario = doc["scenario"]
+    if not isinstance(scenario, str) or not scenario:
+        raise SweepFileError(source, "scenario", f"{scenario!r}: expected a name or a path")
+    scenario = resolve_scenario_name(scenario, base, source)
+    method = doc.get("method", "grid")
+    if method not in METHODS:
+        raise SweepFileError(source, "method", f"{method!r}: allowed values are {', '.join(METHODS)}")
+    params = doc.get("parameters")
+    if not isinstance(params, dict) or not params:
+        raise SweepFileError(source, "parameters", "missing or empty: name at least one "
+                             "scenario setting to vary")
+    fixed = doc.get("set", {})
+    if not isinstance(fixed, dict):
+        raise SweepFileError(source, "set", "expected a table of fixed settings")
+    keys = (scenario_keys or scenario_settings)(scenario)
+    for section, table in (("set", fixed), ("parameters", params)):
+        for key in table:
+            if key not in keys:
+                raise SweepFileError(source, f"{section}.{key}", "unknown scenario parameter; "
+                                     f"allowed are {', '.join(keys)}")
+    both = set(fixed) & set(params)
+    if both:
+        key = min(both)
+        raise SweepFileError(source, f"set.{key}", "is also a varied parameter; give it once")
+    parameters = tuple(_parameter(source, method, key, table) for key, table in params.items())
+    samples = doc.get("samples")
+    seed = doc.get("seed", 0)
+    if method == "random":
+        if samples is None:
+            raise SweepFileError(source, "samples", "missing: a random sweep needs the number "
+                                 "of cases")
+        if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+            raise SweepFileError(source, "samples", f"{samples!r}: allowed is an integer >= 1")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise SweepFileError(source, "seed", f"{seed!r}: allowed is an integer >= 0")
+    else:
+        for key in ("samples", "seed"):
+            if key in doc:
+                raise SweepFileError(source, key, "only for method = \"random\"")
+        for p in parameters:
+            if p.kind not in ("values", "linspace", "logspace"):
+                raise SweepFileError(source, f"parameters.{p.key}", "a grid takes values or "
+                                     "low/high/num, not a distribution")
+        samples = 0
+    chunk = doc.get("chunk", 16)
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise SweepFileError(source, "chunk", f"{chunk!r}: allowed is an integer >= 1")
+    for key, value in fixed.items():
+        if not isinstance(value, (bool, int, float, str)):
+            raise SweepFileError(source, f"set.{key}", f"{value!r}: expected a number, boolean "
+                                 "or string")
+    return Sweep(source=source, scenario=scenario, method=method, parameters=parameters,
+                 fixed=tuple(fixed.items()), samples=int(samples), seed=int(seed), chunk=chunk)
+
+
+def load_sweep(path: str | Path, **kwargs) -> Sweep:
+    """Read and validate a sweep file."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise SweepFileError(str(path), "file", f"cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepFileError(str(path), "file", f"not valid TOML ({exc})") from None
+    return parse_sweep(doc, source=str(path), base=path.parent, **kwargs)
+
+
+# ---------------------------------------------------------------------------------------------
+# Scenarios: what the sweep needs from one
+
+
+@dataclass
+class CaseSetup:
+    """One case ready to roll out: a compiled model carrying the summary sensors (see
+    add_summary_sensors), its initial full-physics state, the number of steps, and the
+    callbacks context for the Python reference path (None on the plugin path)."""
+
+    model: mujoco.MjModel
+    state: np.ndarray
+    nstep: int
+    l_eq: float
+    muscles: list[str] = field(default_factory=list)
+    callbacks: Callable[[], contextlib.AbstractContextManager] | None = None
+    laws: object = None  # physics.Laws on the reference path (per-law moments after the run)
+
+    def signature(self) -> tuple:
+        m = self.model
+        return (m.nq, m.nv, m.na, m.nu, m.nbody, m.njnt, m.nsensordata, m.nplugin,
+                m.npluginstate, self.nstep, self.callbacks is None)
+
+
+SENSOR_PREFIX = "sweep_"
+
+
+def add_summary_sensors(spec: mujoco.MjSpec) -> None:
+    """Sensors the summary reads (computed in C at every step, so rollout records them):
+    head angular velocity (head frame) and acceleration (world), head orientation in the
+    chest frame, and the neck length (the `neck` tendon from N-T to N-H)."""
+    s = mujoco.mjtSensor
+    o = mujoco.mjtObj
+
+    def add(name, kind, objtype, objname, **extra):
+        sensor = spec.add_sensor(name=SENSOR_PREFIX + name, type=kind, objtype=objtype,
+                                 objname=objname)
+        for key, value in extra.items():
+            setattr(sensor, key, value)
+
+    add("head_omega", s.mjSENS_GYRO, o.mjOBJ_SITE, "head_com")
+    add("head_alpha", s.mjSENS_FRAMEANGACC, o.mjOBJ_BODY, "head")
+    add("head_quat", s.mjSENS_FRAMEQUAT, o.mjOBJ_BODY, "head")
+    add("head_rel_quat", s.mjSENS_FRAMEQUAT, o.mjOBJ_BODY, "head", reftype=o.mjOBJ_BODY,
+        refname="element1")
+    add("neck_length", s.mjSENS_TENDONPOS, o.mjOBJ_TENDON, "neck")
+
+
+class FreeRelease:
+    """Built-in scenario `free`: the default occupant released from a perturbed posture.
+
+    The chest starts pitched (chest_pitch_deg) with the whole body at rest except for a head
+    roll rate (head_roll_rate), which drives the neck into its stops; no forced motion, so it
+    runs natively on the plugin path. Settings (SI unless the key names the unit):
+    """
+
+    name = "free"
+    SETTINGS: ClassVar[dict[str, str]] = {
+        "duration": "run time, s (> 0)",
+        "timestep": "RK4 step, s (> 0)",
+        "n": "torso elements, 1..3",
+        "gravity": "gravity on, true/false",
+        "chest_pitch_deg": "initial chest pitch, deg (Bowman: forward is negative)",
+        "head_roll_rate": "initial head roll rate, rad/s",
+        "stop_scale": "factor on every stop stiffness and damping (> 0)",
+        "muscle_level": "neck muscle pre-tension as a fraction of the SPEC §4.5 maxima (0..1)",
+        "neck_k_scale": "factor on the neck-length Kelvin stiffness (> 0)",
+    }
+    DEFAULTS: ClassVar[dict[str, object]] = {"duration": 0.2, "timestep": 1e-4, "n": 3, "gravity": True,
+                "chest_pitch_deg": -20.0, "head_roll_rate": 20.0, "stop_scale": 1.0,
+                "muscle_level": 0.0, "neck_k_scale": 1.0}
+    # SPEC §4.5 maximum muscle levels: 17.5 ft lbf (N-T, N-H), 4.375 ft lbf (H-T), 210 lbf.
+    MAX_LEVELS: ClassVar[dict[str, float]] = {"nt": 17.5 * 1.3558179483314004, "nh": 17.5 * 1.3558179483314004,
+                  "ht": 4.375 * 1.3558179483314004, "neck": 210 * 4.4482216152605}
+
+    def keys(self) -> dict[str, str]:
+        return dict(self.SETTINGS)
+
+    def _values(self, settings: dict) -> dict:
+        from .params import ParameterError
+
+        v = {**self.DEFAULTS}
+        for key, value in settings.items():
+            if key not in self.SETTINGS:
+                raise ParameterError(f"{key}: unknown setting; allowed are {', '.join(self.SETTINGS)}")
+            v[key] = value
+        for key in ("duration", "timestep", "stop_scale", "neck_k_scale"):
+            if not (isinstance(v[key], (int, float)) and v[key] > 0 and math.isfinite(v[key])):
+                raise ParameterError(f"{key} = {v[key]!r}: allowed range is > 0")
+        if v["n"] not in (1, 2, 3):
+            raise ParameterError(f"n = {v['n']!r}: allowed values are 1, 2, 3")
+        if not 0.0 <= v["muscle_level"] <= 1.0:
+            raise ParameterError(f"muscle_level = {v['muscle_level']!r}: allowed range is 0..1")
+        if not isinstance(v["gravity"], bool):
+            raise ParameterError(f"gravity = {v['gravity']!r}: allowed values are true, false")
+        return v
+
+    def occupant(self, v: dict):
+        from . import params
+
+        occ = params.default_occupant().truncated(int(v["n"]))
+        occ.gravity_on = v["gravity"]
+        for j in occ.joints + [occ.nt, occ.nh, occ.ht]:
+            for key in ("stop_bending_k", "stop_bending_c", "stop_twist_k", "stop_twist_c"):
+                setattr(j, key, [c * v["stop_scale"] for c in getattr(j, key)])
+        occ.neck.k = [c * v["neck_k_scale"] for c in occ.neck.k]
+        lv = v["muscle_level"]
+        occ.nt.muscle_bending.level = lv * self.MAX_LEVELS["nt"]
+        occ.nh.muscle_bending.level = lv * self.MAX_LEVELS["nh"]
+        occ.ht.muscle_twist.level = lv * self.MAX_LEVELS["ht"]
+        return occ.validate()
+
+    def posture(self, occ, v: dict):
+        from .state import Posture
+
+        p = Posture.upright(occ)
+        p.euler[0, 1] = math.radians(v["chest_pitch_deg"])
+        p.euler[-1, 1] = math.radians(v["chest_pitch_deg"])
+        p.euler_rates[-1, 2] = v["head_roll_rate"]
+        return p
+
+    def setup(self, settings: dict, path: str = "plugin") -> CaseSetup:
+        v = self._values(settings)
+        occ = self.occupant(v)
+        return setup_from_occupant(occ, self.posture(occ, v), v["duration"], v["timestep"], path)
+
+
+def setup_from_occupant(occ, posture, duration: float, timestep: float, path: str = "plugin",
+                        root: int = 1, root_joint: str = "free") -> CaseSetup:
+    """A free-motion case (no forced coordinates) of an occupant from a posture; the elastic
+    equilibrium is the starting posture (SPEC §4.3)."""
+    from . import model as model_stage
+    from . import state as state_stage
+    from .physics import Laws, Layout, References
+
+    base = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
+                                  forces="reference")
+    add_summary_sensors(base)
+    m = base.compile()
+    d = mujoco.MjData(m)
+    state_stage.apply(m, d, occ, posture)
+    callbacks, laws = None, None
+    if path == "reference":
+        laws = Laws(m, occ)
+        laws.set_references(d)
+        callbacks = laws.install
+    elif path == "plugin":
+        refs = References.of(m, d, Layout.of(m, occ))
+        spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
+                                      forces="plugin", refs=refs)
+        add_summary_sensors(spec)
+        m = spec.compile()
+        d = mujoco.MjData(m)
+        state_stage.apply(m, d, occ, posture)
+    else:
+        raise ValueError(f"path = {path!r}: allowed values are plugin, reference")
+    steps = round(duration / timestep)
+    if steps < 1:
+        raise ValueError(f"duration = {duration!r}: shorter than one step of {timestep!r} s")
+    from .model import muscle_elements
+
+    return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
+                     muscles=[name for name, _ in muscle_elements(occ)], callbacks=callbacks,
+                     laws=laws)
+
+
+FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+def full_state(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
+    out = np.empty(mujoco.mj_stateSize(m, FULL))
+    mujoco.mj_getState(m, d, out, FULL)
+    return out
+
+
+_BUILTINS: dict[str, Callable[[], object]] = {"free": FreeRelease}
+
+
+def builtin_names() -> list[str]:
+    names = list(_BUILTINS)
+    lib = _library()
+    if lib is not None and hasattr(lib, "builtin_names"):
+        names += [n for n in lib.builtin_names() if n not in names]
+    return names
+
+
+def _library():
+    """The scenario library (vom_mj.scenario), or None while it is not there."""
+    try:
+        from . import scenario
+    except ModuleNotFoundError as exc:
+        if exc.name != "vom_mj.scenario":
+            raise
+        return None
+    return scenario
+
+
+def resolve_scenario_name(name: str, base: Path | None, source: str) -> str:
+    if name in _BUILTINS or name in builtin_names():
+        return name
+    path = Path(name)
+    if not path.is_absolute() and base is not None:
+        path = base / path
+    if path.is_file():
+        return str(path.resolve())
+    raise SweepFileError(source, "scenario", f"{name!r} is neither a built-in scenario "
+                         f"({', '.join(builtin_names())}) nor an existing file")
+
+
+_SCENARIOS: dict[str, object] = {}
+
+
+def scenario_object(name: str):
+    """The sweep adapter of a scenario (cached per process: workers reuse it)."""
+    if name not in _SCENARIOS:
+        if name in _BUILTINS:
+            _SCENARIOS[name] = _BUILTINS[name]()
+        else:
+            lib = _library()
+            if lib is None or not hasattr(lib, "sweep_adapter"):
+                raise ValueError(f"scenario {name!r}: the scenario library is not available")
+            _SCENARIOS[name] = lib.sweep_adapter(name)
+    return _SCENARIOS[name]
+
+
+def scenario_settings(name: str) -> dict[str, str]:
+    """Allowed `--set` keys of a scenario, with what each means."""
+    return scenario_object(name).keys()
+
+
+# ---------------------------------------------------------------------------------------------
+# Running cases and summarising them
+
+
+class CaseFailed(RuntimeError):
+    pass
+
+
+MAX_SPEED = 1e5  # same runaway bound as simulate.Simulation.run
+
+
+def _check_trajectory(m: mujoco.MjModel, states: np.ndarray) -> None:
+    """Raise CaseFailed at the first recorded state (row k: time k h) that is non-finite or
+    runs away."""
+    qvel = states[:, 1 + m.nq:1 + m.nq + m.nv]
+    bad_finite = ~np.all(np.isfinite(states), axis=1)
+    bad_speed = np.any(np.abs(qvel) > MAX_SPEED, axis=1)
+    bad = bad_finite | bad_speed
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        t = k * m.opt.timestep
+        cause = ("non-finite acceleration or state" if bad_finite[k]
+                 else f"a velocity exceeded {MAX_SPEED:g}")
+        raise CaseFailed(f"simulation diverged at t = {t:.6g} s: {cause}")
+
+
+def _sensor(m: mujoco.MjModel, sensors: np.ndarray, name: str) -> np.ndarray:
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, SENSOR_PREFIX + name)
+    adr, dim = int(m.sensor_adr[sid]), int(m.sensor_dim[sid])
+    return sensors[:, adr:adr + dim]
+
+
+def _bowman_euler(quat: np.ndarray) -> np.ndarray:
+    """Bowman yaw, pitch, roll (k, 3) from MuJoCo quaternions (k, 4; w first) of a body in a
+    reference body's frame: the rotation C R C read as intrinsic z-y-x (kinematics.relative_euler)."""
+    from scipy.spatial.transform import Rotation
+
+    from .kinematics import C
+
+    r = Rotation.from_quat(quat[:, [1, 2, 3, 0]]).as_matrix()
+    return Rotation.from_matrix(C @ r @ C).as_euler("ZYX")
+
+
+def _peak(time: np.ndarray, values: np.ndarray) -> tuple[float, float]:
+    k = int(np.argmax(values))
+    return float(values[k]), float(time[k])
+
+
+def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray) -> dict[str, float]:
+    """Summary outputs of one case (SI, Bowman's axes and signs).
+
+    states, sensors: one row per time k h, k = 0..nstep (the initial state first). Peaks are
+    over every step, so none falls between output samples. Keys: head_omega_peak (|omega|,
+    rad/s) and its time _t, head_omega_<roll|pitch|yaw>_peak (|alpha|, |beta|, |gamma|, head
+    axes), head_alpha_peak (|d omega/dt|, rad/s^2) and _t, neck_extension_peak and
+    neck_compression_peak (m from l_eq) and _t, head_rel_<yaw|pitch|roll>_<min|max> (rad,
+    head w.r.t. the chest), muscle_<element>_peak (|F|, N m or N), and per joint and law
+    '<joint>.M_<law>_peak' (|M|, N m; N for the neck length) where the path reports moments.
+    """
+    from .kinematics import C
+
+    m = setup.model
+    time = np.arange(sensors.shape[0]) * m.opt.timestep
+    out: dict[str, float] = {}
+    omega = _sensor(m, sensors, "head_omega") @ C  # MuJoCo head frame -> Bowman body axes
+    out["head_omega_peak"], out["head_omega_peak_t"] = _peak(time, np.linalg.norm(omega, axis=1))
+    for k, axis in enumerate(("roll", "pitch", "yaw")):  # alpha, beta, gamma about i, j, k
+        out[f"head_omega_{axis}_peak"] = float(np.max(np.abs(omega[:, k])))
+    alpha = np.linalg.norm(_sensor(m, sensors, "head_alpha"), axis=1)
+    out["head_alpha_peak"], out["head_alpha_peak_t"] = _peak(time, alpha)
+    ext = _sensor(m, sensors, "neck_length")[:, 0] - setup.l_eq
+    out["neck_extension_peak"], out["neck_extension_peak_t"] = _peak(time, ext)
+    out["neck_compression_peak"], out["neck_compression_peak_t"] = _peak(time, -ext)
+    rel = _bowman_euler(_sensor(m, sensors, "head_rel_quat"))
+    for k, axis in enumerate(("yaw", "pitch", "roll")):
+        out[f"head_rel_{axis}_min"] = float(np.min(rel[:, k]))
+        out[f"head_rel_{axis}_max"] = float(np.max(rel[:, k]))
+    if setup.muscles:
+        act = states[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na]
+        for k, name in enumerate(setup.muscles):
+            out[f"muscle_{name}_peak"] = float(np.max(np.abs(act[:, k])))
+    channels = (reference_channels(setup, states) if setup.laws is not None
+                else plugin_channels(m, sensors))
+    for name, values in channels.items():
+        out[f"{name}_peak"] = float(np.max(np.abs(values)))
+    return out
+
+
+def reference_channels(setup: CaseSetup, states: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-joint, per-law moments '<joint>.M_<law>' of every recorded state, by the Python
+    reference laws (slow: for the reference path and for checks)."""
+    m, laws = setup.model, setup.laws
+    d = mujoco.MjData(m)
+    out: dict[str, list] = {}
+    for row in states:
+        mujoco.mj_setState(m, d, row, FULL)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        for js in laws.evaluate(d).joints:
+            for law, value in js.moments.items():
+                out.setdefault(f"{js.name}.M_{law}", []).append(value)
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def plugin_channels(m: mujoco.MjModel, sensors: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-law moments reported by the engine plugin's sensors, when the model has them."""
+    try:
+        from .plugin import sensor_channels
+    except ImportError:
+        return {}
+    return sensor_channels(m, sensors)
+
+
+def _row_failed(index: int, settings: dict, reason: str) -> dict:
+    return {"case": index, "status": "failed", "reason": reason, **_inputs(settings)}
+
+
+def _inputs(settings: dict) -> dict:
+    return {f"in.{k}": v for k, v in settings.items()}
+
+
+def _setup_case(sweep: Sweep, index: int, path: str):
+    settings = sweep.settings(index)
+    try:
+        return settings, scenario_object(sweep.scenario).setup(settings, path=path)
+    except (ValueError, RuntimeError, KeyError, TypeError) as exc:
+        return settings, f"bad parameter: {exc}"
+
+
+def run_chunk(sweep: Sweep, indices: Sequence[int], threads: int = 1,
+              path: str = "plugin") -> list[dict]:
+    """Run the cases `indices` of a sweep and return their rows (in the order of `indices`).
+
+    Cases are built one by one (a bad setting fails that case only), grouped by model size
+    signature and rolled out together with one MjData per thread; trajectories are dropped
+    as soon as each case is summarised.
+    """
+    from mujoco import rollout
+
+    rows: dict[int, dict] = {}
+    groups: dict[tuple, list[tuple[int, dict, CaseSetup]]] = {}
+    for i in indices:
+        settings, setup = _setup_case(sweep, i, path)
+        if isinstance(setup, str):
+            rows[i] = _row_failed(i, settings, setup)
+            continue
+        setup.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+        groups.setdefault(setup.signature(), []).append((i, settings, setup))
+    for members in groups.values():
+        first = members[0][2]
+        nthread = 1 if first.callbacks is not None else max(1, min(threads, len(members)))
+        batches = [members] if first.callbacks is None else [[x] for x in members]
+        for batch in batches:
+            datas = [mujoco.MjData(first.model) for _ in range(nthread)]
+            models = [s.model for _, _, s in batch]
+            init = np.stack([s.state for _, _, s in batch])
+            # The reference laws are bound to one model: each case installs its own.
+            own = batch[0][2].callbacks
+            with own() if own is not None else contextlib.nullcontext():
+                # One step more than asked: the sensors of step k are those of time k h, so
+                # nstep + 1 steps give sensors at every time 0..nstep h.
+                states, sensors = rollout.rollout(models, datas, init, nstep=first.nstep + 1)
+            for k, (i, settings, setup) in enumerate(batch):
+                traj = np.vstack([setup.state[None], states[k, :setup.nstep]])
+                try:
+                    _check_trajectory(setup.model, traj)
+                    out = summarize(setup, traj, sensors[k])
+                except CaseFailed as exc:
+                    rows[i] = _row_failed(i, settings, str(exc))
+                    continue
+                rows[i] = {"case": i, "status": "ok", "reason": "", **_inputs(settings), **out}
+            del states, sensors
+    return [rows[i] for i in indices]
+
+
+def chunks(sweep: Sweep, start: int = 0) -> Iterator[list[int]]:
+    for lo in range(start, sweep.size, sweep.chunk):
+        yield list(range(lo, min(lo + sweep.chunk, sweep.size)))
+
+
+# ---------------------------------------------------------------------------------------------
+# Engines: where chunks run
+
+
+def run_local(sweep: Sweep, threads: int = 1, path: str = "plugin") -> Iterator[list[dict]]:
+    """Chunks in order in this process, `threads` rollout threads."""
+    for idx in chunks(sweep):
+        yield run_chunk(sweep, idx, threads=threads, path=path)
+
+
+def run_dask(sweep: Sweep, threads: int = 1, path: str = "plugin", address: str | None = None,
+             workers: int = 2) -> Iterator[list[dict]]:
+    """Chunks on a Dask cluster (a LocalCluster of `workers` processes unless `address` names a
+    scheduler), at most two chunks per worker in flight, yielded back in case order."""
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise click.UsageError("--engine dask needs dask.distributed: pip install "
+                               "'vom-mj[cluster]'") from None
+    with contextlib.ExitStack() as stack:
+        if address:
+            client = stack.enter_context(Client(address))
+        else:
+            cluster = stack.enter_context(LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True,
+                dashboard_address=None))
+            client = stack.enter_context(Client(cluster))
+        nworkers = max(1, len(client.scheduler_info().get("workers", {})) or workers)
+        pending = iter(chunks(sweep))
+        window = as_completed()
+        order: dict = {}
+        first_of: dict[int, list[dict]] = {}
+
+        def submit():
+            idx = next(pending, None)
+            if idx is None:
+                return False
+            fut = client.submit(run_chunk, sweep, idx, threads, path, pure=False)
+            order[fut.key] = idx[0]
+            window.add(fut)
+            return True
+
+        for _ in range(2 * nworkers):
+            if not submit():
+                break
+        expect = 0
+        for fut in window:
+            first_of[order.pop(fut.key)] = fut.result()
+            fut.release()
+            submit()
+            while expect in first_of:
+                rows = first_of.pop(expect)
+                yield rows
+                expect += len(rows)
+
+
+ENGINES = {"local": run_local, "dask": run_dask}
+
+
+# ---------------------------------------------------------------------------------------------
+# The results table
+
+
+class TableWriter:
+    """Rows streamed to a temporary JSON-lines file; `close` writes the table (CSV or Parquet,
+    by the file suffix) with the union of all columns, then renames it into place."""
+
+    def __init__(self, out: Path):
+        self.out = Path(out)
+        if self.out.suffix not in (".csv", ".parquet"):
+            raise click.BadParameter(f"{out}: the table is written as .csv or .parquet",
+                                     param_hint="--out")
+        if self.out.suffix == ".parquet":
+            try:
+                import pyarrow  # noqa: F401
+            except ImportError:
+                raise click.BadParameter(f"{out}: Parquet needs pyarrow (pip install pyarrow); "
+                                         "use a .csv name", param_hint="--out") from None
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self._dir = tempfile.mkdtemp(prefix=".sweep-", dir=self.out.parent)
+        self._rows = open(os.path.join(self._dir, "rows.jsonl"), "w")  # noqa: SIM115 (closed in close/discard)
+        self.columns: dict[str, None] = {"case": None, "status": None, "reason": None}
+        self.count = 0
+        self.failed = 0
+
+    def write(self, rows: Iterable[dict]) -> None:
+        for row in rows:
+            for key in row:
+                self.columns.setdefault(key, None)
+            self._rows.write(json.dumps(row) + "\n")
+            self.count += 1
+            self.failed += row["status"] != "ok"
+
+    def _read(self) -> Iterator[dict]:
+        with open(os.path.join(self._dir, "rows.jsonl")) as f:
+            for line in f:
+                yield json.loads(line)
+
+    def close(self) -> Path:
+        self._rows.close()
+        cols = list(self.columns)
+        tmp = os.path.join(self._dir, "table" + self.out.suffix)
+        if self.out.suffix == ".csv":
+            with open(tmp, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=cols, restval="")
+                w.writeheader()
+                for row in self._read():
+                    w.writerow({k: ("" if isinstance(v, float) and math.isnan(v) else v)
+                                for k, v in row.items()})
+        else:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            writer = None
+            rows = self._read()
+            while batch := list(itertools.islice(rows, 1024)):
+                table = pa.Table.from_pylist([{c: r.get(c) for c in cols} for r in batch])
+                if writer is None:
+                    schema = table.schema
+                    writer = pq.ParquetWriter(tmp, schema)
+                writer.write_table(table.cast(schema))
+            if writer is not None:
+                writer.close()
+        os.replace(tmp, self.out)
+        self.discard()
+        return self.out
+
+    def discard(self) -> None:
+        if not self._rows.closed:
+            self._rows.close()
+        for name in os.listdir(self._dir):
+            os.remove(os.path.join(self._dir, name))
+        os.rmdir(self._dir)
+
+
+def run_sweep(sweep: Sweep, out: Path, threads: int = 1, engine: str = "local",
+              path: str = "plugin", progress: bool = True, **engine_options) -> TableWriter:
+    """Run every case of `sweep` on `engine` and write the table to `out`."""
+    from tqdm import tqdm
+
+    writer = TableWriter(out)
+    try:
+        with tqdm(total=sweep.size, unit="case", disable=not progress, desc="sweep") as bar:
+            for rows in ENGINES[engine](sweep, threads=threads, path=path, **engine_options):
+                writer.write(rows)
+                bar.update(len(rows))
+        writer.close()
+    except BaseException:
+        writer.discard()
+        raise
+    return writer
+
+
+@click.command("sweep")
+@click.argument("spec_file", type=click.Path(exists=True, dir_okay=False))
+@click.option("--out", type=click.Path(dir_okay=False), default=None,
+              help="Table to write (.csv, or .parquet with pyarrow); default out/sweeps/<name>.csv.")
+@click.option("--threads", type=click.IntRange(1, 256), default=os.cpu_count() or 1,
+              show_default=True, help="Rollout threads per process.")
+@click.option("--engine", type=click.Choice(list(ENGINES)), default="local", show_default=True,
+              help="local: this process; dask: a Dask cluster (a local one unless --scheduler).")
+@click.option("--workers", type=click.IntRange(1, 1024), default=2, show_default=True,
+              help="Worker processes of the local Dask cluster (--engine dask).")
+@click.option("--scheduler", default=None, help="Address of a running Dask scheduler.")
+@click.option("--path", "path", type=click.Choice(["plugin", "reference"]), default="plugin",
+              show_default=True, help="Laws in the C engine plugin or the Python reference "
+              "(one case at a time, for checks).")
+def sweep_command(spec_file, out, threads, engine, workers, scheduler, path) -> None:
+    """Run a parameter sweep: one row of inputs and summary outputs per case."""
+    try:
+        sweep = load_sweep(spec_file)
+    except SweepFileError as exc:
+        raise click.UsageError(str(exc)) from None
+    out = Path(out) if out else Path("out/sweeps") / (Path(spec_file).stem + ".csv")
+    options = {}
+    if engine == "dask":
+        options = {"workers": workers, "address": scheduler}
+        threads = 1 if threads == (os.cpu_count() or 1) else threads
+    t0 = time.perf_counter()
+    writer = run_sweep(sweep, out, threads=threads, engine=engine, path=path, **options)
+    wall = time.perf_counter() - t0
+    click.echo(f"{writer.count} cases ({writer.failed} failed) in {wall:.1f} s "
+               f"({writer.count / wall:.1f} cases/s): {out}")
+
+
+__all__ = ["CaseSetup", "FreeRelease", "Parameter", "Sweep", "SweepFileError",
+           "add_summary_sensors", "load_sweep", "parse_sweep", "run_chunk", "run_sweep",
+           "summarize", "sweep_command"]
