@@ -1,0 +1,633 @@
+"""Exact forced motion (SPEC §5, thesis §7): prescribed coordinates as functions of time.
+
+Any subset of these coordinates may be prescribed (names as used in scenario files):
+
+| name | model joint | meaning (Bowman's conventions, SI) |
+|---|---|---|
+| x, y, z | root_x, root_y, root_z | root element's mass-centre position (m; x forward, y right, z down) |
+| yaw, pitch, roll | root_yaw, root_pitch, root_roll | root element's inertial Euler angles psi, theta, phi (rad) |
+| neck_x, neck_y, neck_z | neck_x, neck_y, neck_z | neck vector N-T -> N-H in e_1 (m); qpos = value + l_eq for z |
+
+Aliases: root_x .. root_roll, psi, theta, phi. The root coordinates need a model built with
+root_joint="bowman" and the forced element at the root (`root=element`); pass
+`Forcing(..., element=k)` to have that checked.
+
+How it is exact: at every RK4 stage MuJoCo calls `mjcb_control` (d.time is the stage time); the
+callback finds the generalized force lambda on the forced dofs F that makes their acceleration
+the prescribed one, qacc_F = (M^-1 (f0 + P_F^T lambda))_F = a_F(t), with f0 the smooth force
+(passive - bias + actuator + other applied forces), by one mj_solveM, and writes it to
+qfrc_applied. The free coordinates then obey the reduced equations of 7.1.1-7.1.4 with the
+forced coordinates' q and qdot taken from the integrated state, which equals the prescription
+to integration accuracy when q, qdot, qacc are consistent (an analytic function or a smoothing
+spline; a table of separately interpolated q, qdot, qacc follows the integral of its qacc:
+see `Forcing.deviation`). qpos/qvel are never written inside the callback.
+
+Prescriptions:
+- `Function(q, qdot, qacc)`: three callables of t (s);  `Constant(value)`.
+- `Table(t, q, qdot, qacc)`: each made continuous by linear interpolation (thesis §7.2.1).
+- `SplineTable(t, q, lam=None)`: q alone, differentiated through the cubic smoothing spline of
+  scipy.interpolate.make_smoothing_spline (lam None: chosen by generalized cross-validation).
+  `Table.from_q(t, q, lam)` builds one.
+Tables must start at or before t = 0; evaluating past their last time is an error.
+
+Use:
+    f = Forcing({"pitch": Table(t, q, qdot, qacc), "y": 0.0}, element=2)
+    sim = f.simulation(occ, posture)            # root = 2, bowman root joint, q(0), qdot(0) applied
+    traj = sim.run(0.2)
+    loads = f.force_history(sim, traj)           # generalized forces needed (N, N m)
+or from a scenario dictionary: `Forcing.from_spec({"element": 2, "pitch": {"t": [...],
+"q": [...], "qdot": [...], "qacc": [...], "unit": "deg"}})`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from . import kinematics as kin
+from . import state as state_stage
+from .params import ureg
+
+# Canonical names in model order, their joints and kinds.
+ROOT_COORDINATES = ("x", "y", "z", "yaw", "pitch", "roll")
+NECK_COORDINATES = ("neck_x", "neck_y", "neck_z")
+COORDINATES = ROOT_COORDINATES + NECK_COORDINATES
+JOINTS = {name: (f"root_{name}" if name in ROOT_COORDINATES else name) for name in COORDINATES}
+ANGLES = ("yaw", "pitch", "roll")
+ALIASES = {**{f"root_{n}": n for n in ROOT_COORDINATES}, "psi": "yaw", "theta": "pitch",
+           "phi": "roll", **{n: n for n in COORDINATES}}
+_TIME_TOL = 1e-9
+
+
+class ForcingError(ValueError):
+    """Bad forcing input or a forcing that cannot be imposed on this model or state."""
+
+
+def canonical(name: str, where: str = "forcing") -> str:
+    """The canonical coordinate name for `name` (or an alias); ForcingError if unknown."""
+    try:
+        return ALIASES[name]
+    except (KeyError, TypeError):
+        raise ForcingError(
+            f"{where}: unknown forced coordinate {name!r}; allowed: {', '.join(COORDINATES)} "
+            "(aliases root_x .. root_roll, psi, theta, phi)") from None
+
+
+def base_unit(name: str) -> str:
+    return "rad" if name in ANGLES else "m"
+
+
+# ---------------------------------------------------------------------------------------------
+# Prescriptions of one coordinate
+
+class Prescription:
+    """q(t), qdot(t), qacc(t) of one coordinate (SI). Subclasses define `sample`."""
+
+    t_start = -math.inf
+    t_end = math.inf
+
+    def sample(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        q, qd, qa = self.sample(np.array([t]))
+        return float(q[0]), float(qd[0]), float(qa[0])
+
+    def describe(self) -> str:
+        return type(self).__name__
+
+    def _check_range(self, times: np.ndarray, where: str) -> None:
+        if times.size and (times.min() < self.t_start - _TIME_TOL
+                           or times.max() > self.t_end + _TIME_TOL):
+            raise ForcingError(
+                f"{where}: time {times.max() if times.max() > self.t_end else times.min():.6g} s "
+                f"is outside the table's range [{self.t_start:.6g}, {self.t_end:.6g}] s")
+
+
+def _call_vectorized(f: Callable, t: np.ndarray) -> np.ndarray:
+    try:
+        out = np.asarray(f(t), dtype=float)
+        if out.shape == t.shape:
+            return out
+        if out.ndim == 0:
+            return np.full(t.shape, float(out))
+    except TypeError:
+        pass
+    return np.array([float(f(float(x))) for x in t])
+
+
+class Function(Prescription):
+    """Analytic prescription: callables q(t), qdot(t), qacc(t) (SI; t in s)."""
+
+    def __init__(self, q: Callable, qdot: Callable, qacc: Callable, description: str = ""):
+        for key, f in (("q", q), ("qdot", qdot), ("qacc", qacc)):
+            if not callable(f):
+                raise ForcingError(f"Function.{key}: a callable of t is required, got {f!r}")
+        self.q, self.qdot, self.qacc = q, qdot, qacc
+        self.description = description or "analytic function"
+
+    def sample(self, times):
+        t = np.asarray(times, dtype=float)
+        return (_call_vectorized(self.q, t), _call_vectorized(self.qdot, t),
+                _call_vectorized(self.qacc, t))
+
+    def __call__(self, t):
+        return float(self.q(t)), float(self.qdot(t)), float(self.qacc(t))
+
+    def describe(self):
+        return self.description
+
+
+class Constant(Prescription):
+    """q = value, qdot = qacc = 0 (e.g. a non-participating coordinate held at 0, §7.2.2)."""
+
+    def __init__(self, value: float = 0.0):
+        value = float(value)
+        if not math.isfinite(value):
+            raise ForcingError(f"Constant: value {value!r} is not finite")
+        self.value = value
+
+    def sample(self, times):
+        t = np.asarray(times, dtype=float)
+        return np.full(t.shape, self.value), np.zeros(t.shape), np.zeros(t.shape)
+
+    def __call__(self, t):
+        return self.value, 0.0, 0.0
+
+    def describe(self):
+        return f"constant {self.value:.6g}"
+
+
+def _check_times(t, where: str) -> np.ndarray:
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2:
+        raise ForcingError(f"{where}.t: a 1-D list of at least 2 times is required (got shape "
+                           f"{t.shape})")
+    bad = np.flatnonzero(~np.isfinite(t))
+    if bad.size:
+        raise ForcingError(f"{where}.t[{bad[0]}] = {t[bad[0]]!r}: times must be finite numbers")
+    step = np.diff(t)
+    bad = np.flatnonzero(step <= 0)
+    if bad.size:
+        k = int(bad[0])
+        raise ForcingError(f"{where}.t: times must be strictly increasing; t[{k + 1}] = "
+                           f"{t[k + 1]:.6g} s follows t[{k}] = {t[k]:.6g} s")
+    if t[0] > _TIME_TOL:
+        raise ForcingError(f"{where}.t: the table must cover t = 0 (first time is {t[0]:.6g} s)")
+    return t
+
+
+def _check_values(values, n: int, where: str, key: str) -> np.ndarray:
+    v = np.asarray(values, dtype=float)
+    if v.shape != (n,):
+        raise ForcingError(f"{where}.{key}: {v.size} values given for {n} times (shape "
+                           f"{v.shape}); one value per time is required")
+    bad = np.flatnonzero(~np.isfinite(v))
+    if bad.size:
+        raise ForcingError(f"{where}.{key}[{bad[0]}] = {v[bad[0]]!r}: values must be finite "
+                           "numbers (NaN or inf found)")
+    return v
+
+
+class Table(Prescription):
+    """Tabulated q, qdot, qacc (SI), each continuous by linear interpolation (thesis §7.2.1)."""
+
+    def __init__(self, t, q, qdot, qacc, where: str = "table"):
+        self.t = _check_times(t, where)
+        n = self.t.size
+        self.q = _check_values(q, n, where, "q")
+        self.qdot = _check_values(qdot, n, where, "qdot")
+        self.qacc = _check_values(qacc, n, where, "qacc")
+        self.where = where
+        self.t_start, self.t_end = float(self.t[0]), float(self.t[-1])
+
+    @staticmethod
+    def from_q(t, q, lam: float | None = None, where: str = "table") -> "SplineTable":
+        """A table of q alone, differentiated by a cubic smoothing spline (see SplineTable)."""
+        return SplineTable(t, q, lam=lam, where=where)
+
+    def sample(self, times):
+        t = np.asarray(times, dtype=float)
+        self._check_range(t, self.where)
+        return (np.interp(t, self.t, self.q), np.interp(t, self.t, self.qdot),
+                np.interp(t, self.t, self.qacc))
+
+    def __call__(self, t):
+        if not self.t_start - _TIME_TOL <= t <= self.t_end + _TIME_TOL:
+            self._check_range(np.array([t]), self.where)
+        i = int(np.clip(np.searchsorted(self.t, t) - 1, 0, self.t.size - 2))
+        w = (t - self.t[i]) / (self.t[i + 1] - self.t[i])
+        w = min(max(w, 0.0), 1.0)
+        return tuple(float(a[i] + w * (a[i + 1] - a[i])) for a in (self.q, self.qdot, self.qacc))
+
+    def describe(self):
+        return (f"table of q, qdot, qacc, {self.t.size} points on [{self.t_start:.6g}, "
+                f"{self.t_end:.6g}] s, linear interpolation")
+
+
+class SplineTable(Prescription):
+    """Tabulated q alone; qdot and qacc from scipy.interpolate.make_smoothing_spline (cubic,
+    penalty lam * integral of q''^2; lam None: chosen by generalized cross-validation).
+
+    q, qdot, qacc are one function and its derivatives, so the forcing is consistent; qacc is
+    continuous and piecewise linear. The fitted q differs from the data by the smoothing:
+    `residual` is the largest |q_spline - q_data| (SI)."""
+
+    def __init__(self, t, q, lam: float | None = None, where: str = "table"):
+        from scipy.interpolate import make_smoothing_spline
+
+        self.t = _check_times(t, where)
+        data = _check_values(q, self.t.size, where, "q")
+        if self.t.size < 5:
+            raise ForcingError(f"{where}: a smoothing spline needs at least 5 points "
+                               f"(got {self.t.size}); give qdot and qacc instead")
+        if lam is not None and not (math.isfinite(lam) and lam >= 0):
+            raise ForcingError(f"{where}.lam = {lam!r}: allowed range is >= 0 (or none for GCV)")
+        self.lam = lam
+        self.spline = make_smoothing_spline(self.t, data, lam=lam)
+        self.d1 = self.spline.derivative(1)
+        self.d2 = self.spline.derivative(2)
+        self.where = where
+        self.t_start, self.t_end = float(self.t[0]), float(self.t[-1])
+        self.residual = float(np.max(np.abs(self.spline(self.t) - data)))
+
+    def sample(self, times):
+        t = np.asarray(times, dtype=float)
+        self._check_range(t, self.where)
+        return self.spline(t), self.d1(t), self.d2(t)
+
+    def __call__(self, t):
+        if not self.t_start - _TIME_TOL <= t <= self.t_end + _TIME_TOL:
+            self._check_range(np.array([t]), self.where)
+        return float(self.spline(t)), float(self.d1(t)), float(self.d2(t))
+
+    def describe(self):
+        how = "GCV-chosen lam" if self.lam is None else f"lam = {self.lam:.6g}"
+        return (f"table of q, {self.t.size} points on [{self.t_start:.6g}, {self.t_end:.6g}] s, "
+                f"differentiated by scipy make_smoothing_spline (cubic, {how}; "
+                f"max |fit - data| = {self.residual:.3g})")
+
+
+# ---------------------------------------------------------------------------------------------
+# The forcing of a model
+
+@dataclass(frozen=True)
+class ForcedDof:
+    """Where a forced coordinate lives in a model: qpos = q + offset, qvel = qdot."""
+
+    name: str
+    joint: str
+    dof: int
+    qpos: int
+    offset: float
+
+
+def root_element(m: mujoco.MjModel) -> int:
+    """Element number (1..n) at the root of the model's tree."""
+    for b in range(1, m.nbody):
+        if m.body_parentid[b] == 0:
+            name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+            if name and name.startswith("element"):
+                return int(name[len("element"):])
+    raise ForcingError("the model has no element body at the root of its tree")
+
+
+class Forcing:
+    """A set of prescribed coordinates, imposed exactly (see the module docstring).
+
+    coords: {name: Prescription | number (constant) | dict (see from_spec)}.
+    element: the element the root coordinates belong to (checked against the model's root);
+    None: whichever element is the root.
+    """
+
+    def __init__(self, coords: dict, element: int | None = None, where: str = "forcing"):
+        if not isinstance(coords, dict) or not coords:
+            raise ForcingError(f"{where}: a non-empty mapping of coordinate name -> "
+                               f"prescription is required; allowed names: {', '.join(COORDINATES)}")
+        presc: dict[str, Prescription] = {}
+        for key, value in coords.items():
+            name = canonical(key, where)
+            if name in presc:
+                raise ForcingError(f"{where}.{key}: coordinate {name!r} is given twice")
+            presc[name] = as_prescription(value, name, f"{where}.{key}")
+        self.prescriptions = {n: presc[n] for n in COORDINATES if n in presc}
+        if element is not None and (not isinstance(element, (int, np.integer)) or element < 1):
+            raise ForcingError(f"{where}.element = {element!r}: an element number >= 1 is required")
+        self.element = None if element is None else int(element)
+        self.where = where
+
+    # -- construction from scenario data -------------------------------------------------------
+    @classmethod
+    def from_spec(cls, spec: dict, where: str = "forcing") -> "Forcing":
+        """From a scenario mapping: optional "element" (int), then coordinate names mapped to a
+        number (constant), a Prescription, or a table mapping with keys
+        t, q, qdot, qacc (linear interpolation) or t, q [, lam] (smoothing spline), plus
+        optional unit (of q, e.g. "deg", "in"; default rad or m) and time_unit (default "s")."""
+        if not isinstance(spec, dict):
+            raise ForcingError(f"{where}: a mapping is required, got {type(spec).__name__}")
+        spec = dict(spec)
+        element = spec.pop("element", None)
+        return cls(spec, element=element, where=where)
+
+    # -- model -----------------------------------------------------------------------------------
+    @property
+    def names(self) -> list[str]:
+        """Forced coordinates in model order (the column order of `table`)."""
+        return list(self.prescriptions)
+
+    def dofs(self, m: mujoco.MjModel) -> list[ForcedDof]:
+        """The forced coordinates' dofs in model m; ForcingError if m cannot be forced so."""
+        out = []
+        root = root_element(m)
+        if self.element is not None and any(n in ROOT_COORDINATES for n in self.names) \
+                and root != self.element:
+            raise ForcingError(f"{self.where}: element {self.element}'s coordinates are forced "
+                               f"but the model's root is element {root}; build it with "
+                               f"root={self.element}")
+        for name in self.names:
+            joint = JOINTS[name]
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            if jid < 0:
+                hint = (" (build the model with root_joint='bowman': this model's root joint is "
+                        "free)" if name in ROOT_COORDINATES else "")
+                raise ForcingError(f"{self.where}.{name}: the model has no joint {joint!r} to "
+                                   f"force{hint}")
+            offset = 0.0
+            if name in NECK_COORDINATES:
+                # qpos of the neck slides is s - s0 with s0 = (0, 0, -l_eq).
+                offset = -_neck_reference(m)[NECK_COORDINATES.index(name)]
+            out.append(ForcedDof(name, joint, int(m.jnt_dofadr[jid]), int(m.jnt_qposadr[jid]),
+                                 offset))
+        return out
+
+    # -- prescription values ---------------------------------------------------------------------
+    def targets(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, qdot, qacc of every forced coordinate at time t (SI, order of `names`)."""
+        vals = np.array([p(t) for p in self.prescriptions.values()], dtype=float)
+        return vals[:, 0], vals[:, 1], vals[:, 2]
+
+    def table(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, qdot, qacc sampled on `times`: three arrays (len(times), len(names)), Bowman
+        coordinates in SI (add ForcedDof.offset for qpos). For engines that take tables."""
+        t = np.asarray(times, dtype=float)
+        cols = [p.sample(t) for p in self.prescriptions.values()]
+        return tuple(np.column_stack([c[k] for c in cols]) for k in range(3))
+
+    def describe(self) -> dict[str, str]:
+        return {name: p.describe() for name, p in self.prescriptions.items()}
+
+    # -- initial conditions ----------------------------------------------------------------------
+    def check_initial(self, m: mujoco.MjModel, d: mujoco.MjData, tol: float = 1e-9) -> None:
+        """ForcingError unless the forced q, qdot in d equal the prescription at d.time."""
+        dofs = self.dofs(m)
+        q, qd, _ = self.targets(d.time)
+        bad = []
+        for k, f in enumerate(dofs):
+            have_q = d.qpos[f.qpos] - f.offset
+            have_v = d.qvel[f.dof]
+            if abs(have_q - q[k]) > tol * (1 + abs(q[k])):
+                bad.append(f"{f.name} = {have_q:.9g} but the prescription gives {q[k]:.9g}")
+            if abs(have_v - qd[k]) > tol * (1 + abs(qd[k])):
+                bad.append(f"{f.name} rate = {have_v:.9g} but the prescription gives {qd[k]:.9g}")
+        if bad:
+            raise ForcingError(f"{self.where}: initial state inconsistent with the forcing at "
+                               f"t = {d.time:.6g} s: " + "; ".join(bad)
+                               + " (use Forcing.initial_posture or apply_initial)")
+
+    def initial_posture(self, occ, posture, root: int | None = None) -> state_stage.Posture:
+        """`posture` with the forced coordinates set to their prescribed q(0), qdot(0).
+
+        Root angles replace the root element's Euler angles and rates (the other elements keep
+        their inertial angles, as in Bowman's coordinates); root x, y, z and their rates
+        translate the whole occupant; neck components replace those of the neck vector."""
+        from . import model as model_stage
+
+        root = root if root is not None else (self.element or 1)
+        m = model_stage.build_model(occ, root=root, root_joint="bowman")
+        d = mujoco.MjData(m)
+        p = copy.deepcopy(posture)
+        p.euler = np.array(p.euler, dtype=float)
+        p.euler_rates = np.array(p.euler_rates, dtype=float)
+        q, qd, _ = self.targets(0.0)
+        values = dict(zip(self.names, zip(q, qd)))
+        for k, name in enumerate(ANGLES):
+            if name in values:
+                p.euler[root - 1, k], p.euler_rates[root - 1, k] = values[name]
+        state_stage.apply(m, d, occ, p)
+        for f in self.dofs(m):
+            if f.name in ANGLES:
+                continue
+            d.qpos[f.qpos] = values[f.name][0] + f.offset
+            d.qvel[f.dof] = values[f.name][1]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        return _read_posture(m, d, occ, p)
+
+    def apply_initial(self, sim, reset_references: bool = True) -> None:
+        """Make sim's state start on the prescription (see initial_posture); by default the
+        elastic references are retaken from the new state (the posture at t = 0)."""
+        posture = self.initial_posture(sim.occ, sim.posture, root=root_element(sim.m))
+        state_stage.apply(sim.m, sim.d, sim.occ, posture)
+        sim.posture = posture
+        if reset_references:
+            sim.laws.set_references(sim.d)
+        self.check_initial(sim.m, sim.d)
+
+    def simulation(self, occ, posture=None, **kwargs):
+        """A Simulation with this forcing: root = element (if given), bowman root joint when
+        root coordinates are forced, initial state on the prescription."""
+        from .simulate import Simulation
+
+        if self.element is not None:
+            kwargs.setdefault("root", self.element)
+        if any(n in ROOT_COORDINATES for n in self.names):
+            kwargs.setdefault("root_joint", "bowman")
+        posture = posture or state_stage.Posture.upright(occ)
+        posture = self.initial_posture(occ, posture, root=kwargs.get("root", 1))
+        return Simulation(occ, posture, forcing=self, **kwargs)
+
+    # -- imposing it -----------------------------------------------------------------------------
+    def control(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """mjcb_control: generalized force on the forced dofs giving the prescribed qacc."""
+        idx = self._idx
+        d.qfrc_applied[idx] = 0.0
+        if d.nefc:
+            raise ForcingError(f"{self.where}: the model has {d.nefc} active constraints at "
+                               f"t = {d.time:.6g} s; exact forcing assumes none")
+        mujoco.mj_fwdActuation(m, d)
+        mujoco.mj_fwdAcceleration(m, d)
+        _, _, acc = self.targets(d.time)
+        mujoco.mj_solveM(m, d, self._minv, self._unit)
+        gain = self._minv[:, idx]
+        d.qfrc_applied[idx] = np.linalg.solve(gain, acc - d.qacc_smooth[idx])
+
+    @contextlib.contextmanager
+    def install(self, sim):
+        """Hook the forcing into MuJoCo (global mjcb_control) for the block. At t = 0 the
+        state must already be on the prescription."""
+        m, d = sim.m, sim.d
+        dofs = self.dofs(m)
+        if d.time == 0.0:
+            self.check_initial(m, d)
+        self._idx = np.array([f.dof for f in dofs], dtype=int)
+        self._unit = np.zeros((len(dofs), m.nv))
+        self._unit[np.arange(len(dofs)), self._idx] = 1.0
+        self._minv = np.zeros_like(self._unit)
+        old = mujoco.get_mjcb_control()
+        mujoco.set_mjcb_control(self.control)
+        try:
+            yield self
+        finally:
+            mujoco.set_mjcb_control(old)
+            d.qfrc_applied[self._idx] = 0.0
+
+    # -- results ---------------------------------------------------------------------------------
+    def deviation(self, m: mujoco.MjModel, traj) -> dict[str, tuple[float, float]]:
+        """Largest |q - q_prescribed| and |qdot - qdot_prescribed| over a trajectory, per
+        coordinate (SI)."""
+        q, qd, _ = self.table(traj.time)
+        out = {}
+        for k, f in enumerate(self.dofs(m)):
+            out[f.name] = (float(np.max(np.abs(traj.qpos[:, f.qpos] - f.offset - q[:, k]))),
+                           float(np.max(np.abs(traj.qvel[:, f.dof] - qd[:, k]))))
+        return out
+
+    def force_history(self, sim, traj, every: int = 1) -> dict[str, np.ndarray]:
+        """The generalized force the forcing applies, at every `every`-th recorded step.
+
+        Keys: time; Q_<name> per forced coordinate: N along a Bowman axis for x, y, z (the
+        external force on the root element that produces the prescribed motion, its weight
+        included) and for neck components; N m about the Euler axis for yaw (inertial k),
+        pitch (once-rotated j), roll (body i). When all three root angles are forced also
+        moment (k, 3), the moment vector about the root mass centre, Bowman inertial axes;
+        when x, y, z are all forced, force (k, 3)."""
+        m, d = sim.m, sim.d
+        dofs = self.dofs(m)
+        idx = [f.dof for f in dofs]
+        rows = range(0, len(traj.time), every)
+        q_out = np.zeros((len(rows), len(dofs)))
+        moments = []
+        hinge = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, JOINTS[a]) for a in ANGLES]
+        all_angles = all(a in self.names for a in ANGLES)
+        saved = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time)
+        try:
+            with sim.installed():
+                for r, k in enumerate(rows):
+                    sim.set_state(traj.qpos[k], traj.qvel[k], traj.act[k], traj.time[k])
+                    mujoco.mj_forward(m, d)
+                    q_out[r] = d.qfrc_applied[idx]
+                    if all_angles:
+                        # Q_j = M . axis_j for the three hinge axes: solve for M.
+                        axes = np.array([kin.C @ d.xaxis[j] for j in hinge])
+                        tau = [q_out[r, self.names.index(a)] for a in ANGLES]
+                        moments.append(np.linalg.solve(axes, tau))
+        finally:
+            sim.set_state(*saved)
+            mujoco.mj_forward(m, d)
+        out = {"time": np.asarray(traj.time)[list(rows)]}
+        for k, f in enumerate(dofs):
+            out[f"Q_{f.name}"] = q_out[:, k]
+        if all_angles:
+            out["moment"] = np.array(moments)
+        if all(c in self.names for c in ("x", "y", "z")):
+            out["force"] = np.column_stack([out["Q_x"], out["Q_y"], out["Q_z"]])
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Helpers
+
+def _neck_reference(m: mujoco.MjModel) -> np.ndarray:
+    """s0 = (0, 0, -l_eq) from the compiled model: the head's N-H site sits at N-T + s0 at qpos0."""
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    chest = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "element1")
+    nt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "nt")
+    nh = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "nh_site")
+    rot = d.xmat[chest].reshape(3, 3)
+    return kin.C @ (rot.T @ (d.site_xpos[nh] - d.site_xpos[nt]))
+
+
+def as_prescription(value, name: str, where: str) -> Prescription:
+    """A Prescription from a Prescription, a number, a (q, qdot, qacc) triple of callables or a
+    table mapping (see Forcing.from_spec)."""
+    if isinstance(value, Prescription):
+        return value
+    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        if not math.isfinite(float(value)):
+            raise ForcingError(f"{where} = {value!r}: a finite number is required")
+        return Constant(float(value))
+    if isinstance(value, tuple) and len(value) == 3 and all(callable(f) for f in value):
+        return Function(*value)
+    if isinstance(value, dict):
+        return _table_from_dict(value, name, where)
+    raise ForcingError(f"{where}: {value!r} is not a prescription; give a number, a table "
+                       "mapping (t, q, qdot, qacc | t, q[, lam]), a Function or a Table")
+
+
+_TABLE_KEYS = {"t", "q", "qdot", "qacc", "lam", "unit", "time_unit", "value"}
+
+
+def _factor(unit: str, base: str, where: str) -> float:
+    try:
+        return float(ureg.Quantity(1.0, unit).to(base).magnitude)
+    except Exception as exc:  # pint raises several kinds
+        raise ForcingError(f"{where} = {unit!r}: not a unit convertible to {base} ({exc})") from None
+
+
+def _table_from_dict(doc: dict, name: str, where: str) -> Prescription:
+    unknown = sorted(set(doc) - _TABLE_KEYS)
+    if unknown:
+        raise ForcingError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed: "
+                           f"{', '.join(sorted(_TABLE_KEYS))}")
+    fq = _factor(doc.get("unit", base_unit(name)), base_unit(name), f"{where}.unit")
+    ft = _factor(doc.get("time_unit", "s"), "s", f"{where}.time_unit")
+    if "value" in doc:
+        extra = sorted(set(doc) - {"value", "unit"})
+        if extra:
+            raise ForcingError(f"{where}: 'value' (a constant) cannot be combined with "
+                               f"{', '.join(extra)}")
+        return as_prescription(float(doc["value"]) * fq, name, f"{where}.value")
+    for key in ("t", "q"):
+        if key not in doc:
+            raise ForcingError(f"{where}: a table needs key {key!r} (keys: t, q, qdot, qacc "
+                               "for linear interpolation; t, q[, lam] for a smoothing spline)")
+    t = np.asarray(doc["t"], dtype=float) * ft
+    q = np.asarray(doc["q"], dtype=float) * fq
+    has = [k for k in ("qdot", "qacc") if k in doc]
+    if len(has) == 2:
+        if "lam" in doc:
+            raise ForcingError(f"{where}.lam: only for a table of q alone (smoothing spline)")
+        return Table(t, q, np.asarray(doc["qdot"], dtype=float) * fq / ft,
+                     np.asarray(doc["qacc"], dtype=float) * fq / ft ** 2, where=where)
+    if has:
+        raise ForcingError(f"{where}: {has[0]} given without "
+                           f"{'qacc' if has[0] == 'qdot' else 'qdot'}; give both, or neither "
+                           "(q is then differentiated by a smoothing spline)")
+    lam = doc.get("lam")
+    if lam is not None:
+        lam = float(lam) * ft ** 3  # the penalty integrates q''^2 over time
+    return SplineTable(t, q, lam=lam, where=where)
+
+
+def _read_posture(m, d, occ, like) -> state_stage.Posture:
+    """The Posture of the state in d (Euler angles and rates kept from `like`)."""
+    from .initial import neck_coordinates
+    from .physics import Layout
+
+    lay = Layout.of(m, occ)
+    jp = np.zeros((3, m.nv))
+    mujoco.mj_jacBody(m, d, jp, None, lay.elements[0])
+    s, sdot = lay.neck(d)
+    neck, neck_rates = neck_coordinates(s, sdot)
+    p = copy.deepcopy(like)
+    p.position = kin.C @ d.xpos[lay.elements[0]]
+    p.velocity = kin.C @ (jp @ d.qvel)
+    p.neck, p.neck_rates = neck, neck_rates
+    return p
