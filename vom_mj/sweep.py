@@ -36,9 +36,11 @@ import json
 import math
 import os
 import tempfile
+import threading
 import time
 import tomllib
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
@@ -316,11 +318,6 @@ class CaseSetup:
     callbacks: Callable[[], contextlib.AbstractContextManager] | None = None
     laws: object = None  # physics.Laws on the reference path (per-law moments after the run)
 
-    def signature(self) -> tuple:
-        m = self.model
-        return (m.nq, m.nv, m.na, m.nu, m.nbody, m.njnt, m.nsensordata, m.nplugin,
-                m.npluginstate, self.nstep, self.callbacks is None)
-
 
 SENSOR_PREFIX = "sweep_"
 
@@ -373,6 +370,9 @@ class FreeRelease:
     MAX_LEVELS: ClassVar[dict[str, float]] = {"nt": 17.5 * 1.3558179483314004, "nh": 17.5 * 1.3558179483314004,
                   "ht": 4.375 * 1.3558179483314004, "neck": 210 * 4.4482216152605}
 
+    def __init__(self):
+        self._base = None
+
     def keys(self) -> dict[str, str]:
         return dict(self.SETTINGS)
 
@@ -398,7 +398,9 @@ class FreeRelease:
     def occupant(self, v: dict):
         from . import params
 
-        occ = params.default_occupant().truncated(int(v["n"]))
+        if self._base is None:  # parsing the parameter file (pint) costs ~30 ms: once
+            self._base = params.default_occupant()
+        occ = self._base.truncated(int(v["n"]))
         occ.gravity_on = v["gravity"]
         for j in occ.joints + [occ.nt, occ.nh, occ.ht]:
             for key in ("stop_bending_k", "stop_bending_c", "stop_twist_k", "stop_twist_c"):
@@ -486,13 +488,14 @@ def builtin_names() -> list[str]:
 
 def _library():
     """The scenario library (vom_mj.scenario), or None while it is not there."""
+    import importlib
+
     try:
-        from . import scenario
+        return importlib.import_module("vom_mj.scenario")
     except ModuleNotFoundError as exc:
         if exc.name != "vom_mj.scenario":
             raise
         return None
-    return scenario
 
 
 def resolve_scenario_name(name: str, base: Path | None, source: str) -> str:
@@ -657,50 +660,77 @@ def _setup_case(sweep: Sweep, index: int, path: str):
         return settings, f"bad parameter: {exc}"
 
 
-def run_chunk(sweep: Sweep, indices: Sequence[int], threads: int = 1,
-              path: str = "plugin") -> list[dict]:
-    """Run the cases `indices` of a sweep and return their rows (in the order of `indices`).
+_local = threading.local()
 
-    Cases are built one by one (a bad setting fails that case only), grouped by model size
-    signature and rolled out together with one MjData per thread; trajectories are dropped
-    as soon as each case is summarised.
-    """
+
+def _rollout_here():
+    """This thread's rollout object: it runs on the calling thread and releases the GIL, so
+    a Python thread pool runs cases in parallel while other threads build theirs."""
     from mujoco import rollout
 
-    rows: dict[int, dict] = {}
-    groups: dict[tuple, list[tuple[int, dict, CaseSetup]]] = {}
-    for i in indices:
-        settings, setup = _setup_case(sweep, i, path)
-        if isinstance(setup, str):
-            rows[i] = _row_failed(i, settings, setup)
-            continue
-        setup.model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
-        groups.setdefault(setup.signature(), []).append((i, settings, setup))
-    for members in groups.values():
-        first = members[0][2]
-        nthread = 1 if first.callbacks is not None else max(1, min(threads, len(members)))
-        batches = [members] if first.callbacks is None else [[x] for x in members]
-        for batch in batches:
-            datas = [mujoco.MjData(first.model) for _ in range(nthread)]
-            models = [s.model for _, _, s in batch]
-            init = np.stack([s.state for _, _, s in batch])
-            # The reference laws are bound to one model: each case installs its own.
-            own = batch[0][2].callbacks
-            with own() if own is not None else contextlib.nullcontext():
-                # One step more than asked: the sensors of step k are those of time k h, so
-                # nstep + 1 steps give sensors at every time 0..nstep h.
-                states, sensors = rollout.rollout(models, datas, init, nstep=first.nstep + 1)
-            for k, (i, settings, setup) in enumerate(batch):
-                traj = np.vstack([setup.state[None], states[k, :setup.nstep]])
-                try:
-                    _check_trajectory(setup.model, traj)
-                    out = summarize(setup, traj, sensors[k])
-                except CaseFailed as exc:
-                    rows[i] = _row_failed(i, settings, str(exc))
-                    continue
-                rows[i] = {"case": i, "status": "ok", "reason": "", **_inputs(settings), **out}
-            del states, sensors
-    return [rows[i] for i in indices]
+    if not hasattr(_local, "rollout"):
+        _local.rollout = rollout.Rollout(nthread=0)
+    return _local.rollout
+
+
+def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
+    """Build, run and summarise case `index`; its row (status failed with the reason when a
+    setting is bad or the run diverges). The trajectory is dropped on return.
+
+    Each case runs on an MjData made from its own model: the engine plugin reads its
+    configuration (the laws' coefficients) into mjData when the data is made, so rollout's
+    list-of-models form, which shares one MjData per thread across models, would run every
+    case with the first model's laws.
+    """
+    settings, setup = _setup_case(sweep, index, path)
+    if isinstance(setup, str):
+        return _row_failed(index, settings, setup)
+    m = setup.model
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET  # a divergence shows as NaN
+    d = mujoco.MjData(m)
+    _local.warnings = []
+    # The reference laws are Python callbacks bound to this case's model (global hooks).
+    with setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext():
+        # One step more than asked: the sensors of step k are those of time k h, so nstep + 1
+        # steps give sensors at every time 0..nstep h.
+        states, sensors = _rollout_here().rollout(m, d, setup.state[None],
+                                                  nstep=setup.nstep + 1)
+    traj = np.vstack([setup.state[None], states[0, :setup.nstep]])
+    try:
+        _check_trajectory(m, traj)
+        out = summarize(setup, traj, sensors[0])
+    except CaseFailed as exc:
+        said = "; ".join(dict.fromkeys(_local.warnings))
+        return _row_failed(index, settings, str(exc) + (f" (MuJoCo: {said})" if said else ""))
+    return {"case": index, "status": "ok", "reason": "", **_inputs(settings), **out}
+
+
+def _warning(message: str) -> None:
+    """MuJoCo warnings during a sweep go to the case's reason, not to MUJOCO_LOG.TXT."""
+    getattr(_local, "warnings", []).append(str(message).strip())
+
+
+@contextlib.contextmanager
+def _capture_warnings():
+    old = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_warning)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(old)
+
+
+def run_chunk(sweep: Sweep, indices: Sequence[int], threads: int = 1,
+              path: str = "plugin", pool: ThreadPoolExecutor | None = None) -> list[dict]:
+    """Rows of the cases `indices` (in that order), run on `threads` threads (the reference
+    path runs one case at a time: its callbacks are process-global)."""
+    with _capture_warnings():
+        if path == "reference" or (threads <= 1 and pool is None):
+            return [run_case(sweep, i, path) for i in indices]
+        if pool is not None:
+            return list(pool.map(lambda i: run_case(sweep, i, path), indices))
+        with ThreadPoolExecutor(threads) as own:
+            return list(own.map(lambda i: run_case(sweep, i, path), indices))
 
 
 def chunks(sweep: Sweep, start: int = 0) -> Iterator[list[int]]:
@@ -713,9 +743,10 @@ def chunks(sweep: Sweep, start: int = 0) -> Iterator[list[int]]:
 
 
 def run_local(sweep: Sweep, threads: int = 1, path: str = "plugin") -> Iterator[list[dict]]:
-    """Chunks in order in this process, `threads` rollout threads."""
-    for idx in chunks(sweep):
-        yield run_chunk(sweep, idx, threads=threads, path=path)
+    """Chunks in order in this process, on a pool of `threads` threads."""
+    with ThreadPoolExecutor(threads) as pool:
+        for idx in chunks(sweep):
+            yield run_chunk(sweep, idx, threads=threads, path=path, pool=pool)
 
 
 def run_dask(sweep: Sweep, threads: int = 1, path: str = "plugin", address: str | None = None,
