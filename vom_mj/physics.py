@@ -148,7 +148,8 @@ class Laws:
             fdot = laws.maxwell_rate(force, muscle.k, muscle.c, rate)
         self._act_dot[idx] = fdot
         js.moments["muscle"] = force
-        js.energy["maxwell"] = laws.maxwell_energy(force, muscle.k)
+        # A torso joint carries two elements (bending and twist): their energies add.
+        js.energy["maxwell"] = js.energy.get("maxwell", 0.0) + laws.maxwell_energy(force, muscle.k)
         return force, laws.maxwell_dissipation(force, muscle.c)
 
     @staticmethod
