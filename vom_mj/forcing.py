@@ -44,11 +44,12 @@ from __future__ import annotations
 import contextlib
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import mujoco
 import numpy as np
+import pint
 
 from . import kinematics as kin
 from . import state as state_stage
@@ -208,7 +209,7 @@ class Table(Prescription):
         self.t_start, self.t_end = float(self.t[0]), float(self.t[-1])
 
     @staticmethod
-    def from_q(t, q, lam: float | None = None, where: str = "table") -> "SplineTable":
+    def from_q(t, q, lam: float | None = None, where: str = "table") -> SplineTable:
         """A table of q alone, differentiated by a cubic smoothing spline (see SplineTable)."""
         return SplineTable(t, q, lam=lam, where=where)
 
@@ -324,7 +325,7 @@ class Forcing:
 
     # -- construction from scenario data -------------------------------------------------------
     @classmethod
-    def from_spec(cls, spec: dict, where: str = "forcing") -> "Forcing":
+    def from_spec(cls, spec: dict, where: str = "forcing") -> Forcing:
         """From a scenario mapping: optional "element" (int), then coordinate names mapped to a
         number (constant), a Prescription, or a table mapping with keys
         t, q, qdot, qacc (linear interpolation) or t, q [, lam] (smoothing spline), plus
@@ -577,7 +578,7 @@ _TABLE_KEYS = {"t", "q", "qdot", "qacc", "lam", "unit", "time_unit", "value"}
 def _factor(unit: str, base: str, where: str) -> float:
     try:
         return float(ureg.Quantity(1.0, unit).to(base).magnitude)
-    except Exception as exc:  # pint raises several kinds
+    except (pint.errors.PintError, ValueError, TypeError, AttributeError) as exc:
         raise ForcingError(f"{where} = {unit!r}: not a unit convertible to {base} ({exc})") from None
 
 

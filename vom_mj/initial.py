@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import pint
 
 from . import kinematics as kin
 from . import laws
@@ -75,7 +76,7 @@ _SPEC_KEYS = {"angle_unit", "length_unit", "time_unit", "euler", "euler_rates", 
 def _factor(unit: str, base: str, where: str) -> float:
     try:
         return float(ureg.Quantity(1.0, unit).to(base).magnitude)
-    except Exception as exc:  # pint raises several kinds
+    except (pint.errors.PintError, ValueError, TypeError, AttributeError) as exc:
         raise InitialConditionError(f"{where} = {unit!r}: not a unit convertible to {base} "
                                     f"({exc})") from None
 
@@ -172,27 +173,70 @@ class Point:
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-def point_jacobian(m: mujoco.MjModel, d: mujoco.MjData, point) -> np.ndarray:
-    """Translational Jacobian (3, nv) of a point, rows in Bowman inertial axes (x, y, z down).
-
-    point: a body name (its mass centre), a site name, a Point, or (body, offset)."""
+def _resolve_point(m: mujoco.MjModel, d: mujoco.MjData, point) -> tuple[np.ndarray, int]:
+    """MuJoCo world position and body id of a point (positions must be computed)."""
     if isinstance(point, tuple) and not isinstance(point, Point):
         point = Point(point[0], tuple(point[1]))
     if isinstance(point, str):
         point = Point(point)
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, point.body)
     bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, point.body)
     if bid >= 0:
         rot = d.xmat[bid].reshape(3, 3)
-        pos = d.xipos[bid] + rot @ (kin.C @ np.asarray(point.offset, dtype=float))
-    elif sid >= 0:
-        bid = int(m.site_bodyid[sid])
-        pos = d.site_xpos[sid].copy()
-    else:
-        raise InitialConditionError(f"point {point.body!r}: no such body or site in the model")
+        return d.xipos[bid] + rot @ (kin.C @ np.asarray(point.offset, dtype=float)), bid
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, point.body)
+    if sid >= 0:
+        return d.site_xpos[sid].copy(), int(m.site_bodyid[sid])
+    raise InitialConditionError(f"point {point.body!r}: no such body or site in the model")
+
+
+def point_position(m: mujoco.MjModel, d: mujoco.MjData, point) -> np.ndarray:
+    """Bowman inertial position (m) of a point (see point_jacobian)."""
+    return kin.C @ _resolve_point(m, d, point)[0]
+
+
+def point_jacobian(m: mujoco.MjModel, d: mujoco.MjData, point) -> np.ndarray:
+    """Translational Jacobian (3, nv) of a point, rows in Bowman inertial axes (x, y, z down).
+
+    point: a body name (its mass centre), a site name, a Point, or (body, offset)."""
+    pos, bid = _resolve_point(m, d, point)
     jp = np.zeros((3, m.nv))
     mujoco.mj_jac(m, d, jp, None, pos, bid)
     return kin.C @ jp
+
+
+def posture_from_state(m: mujoco.MjModel, d: mujoco.MjData, occ: Occupant,
+                       like: state_stage.Posture | None = None) -> state_stage.Posture:
+    """The Posture of a MuJoCo state (inverse of state.apply): inertial Euler angles and their
+    rates from every body's orientation and angular velocity, element 1's position and
+    velocity, neck l, R, Theta and rates. `like` supplies the Theta branch at R = 0."""
+    from .physics import Layout
+
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
+    lay = Layout.of(m, occ)
+    bodies = lay.elements + [lay.head]
+    jp = np.zeros((3, m.nv))
+    jr = np.zeros((3, m.nv))
+    euler = np.zeros((len(bodies), 3))
+    rates = np.zeros((len(bodies), 3))
+    for k, b in enumerate(bodies):
+        mujoco.mj_jacBody(m, d, jp, jr, b)
+        a = kin.bowman_matrix(d.xmat[b])
+        euler[k] = kin.euler_from_matrix(a)
+        if like is not None and np.allclose(kin.matrix_from_euler(*like.euler[k]), a,
+                                            atol=1e-12):
+            euler[k] = like.euler[k]  # keep the caller's branch of equal angles
+        w_body = a @ (kin.C @ (jr @ d.qvel))
+        basis = np.column_stack([kin.euler_rates_to_omega(euler[k], e) for e in np.eye(3)])
+        rates[k] = np.linalg.solve(basis, w_body)
+        if k == 0:
+            position = kin.C @ d.xpos[b]
+            velocity = kin.C @ (jp @ d.qvel)
+    s, sdot = lay.neck(d)
+    hint = float(like.neck[2]) if like is not None else 0.0
+    neck, neck_rates = neck_coordinates(s, sdot, theta_hint=hint)
+    return state_stage.Posture(euler=euler, euler_rates=rates, position=position,
+                               velocity=velocity, neck=neck, neck_rates=neck_rates)
 
 
 def constrained_rates(occ: Occupant, posture: state_stage.Posture, unknowns, constraints,
@@ -288,9 +332,9 @@ def stop_violations(occ: Occupant, posture: state_stage.Posture, tol: float = 1e
             f, _ = laws.cone(js.values["Theta"], j.stop_front, j.stop_back, j.stop_side)
             if js.values["R"] - f > tol:
                 out.append((js.name, "bending", js.values["R"], f, js.values["Theta"]))
-        if "psi" in js.values and _has(j.stop_twist_k, j.stop_twist_c):
-            if abs(js.values["psi"]) - j.stop_twist > tol:
-                out.append((js.name, "twist", js.values["psi"], j.stop_twist, None))
+        if "psi" in js.values and _has(j.stop_twist_k, j.stop_twist_c) \
+                and abs(js.values["psi"]) - j.stop_twist > tol:
+            out.append((js.name, "twist", js.values["psi"], j.stop_twist, None))
     return out
 
 
@@ -386,7 +430,7 @@ def neck_r_range(occ: Occupant, torso_euler, head_euler, length: float, theta: f
         while k + 1 < len(r) and inside[k + 1]:
             k += 1
         lo, hi = r[start], r[k]
-        g = lambda x: at(x)[0] - at(x)[2]  # noqa: E731
+        g = lambda x: at(x)[0] - at(x)[2]
         if start > 0:
             lo = brentq(g, r[start - 1], r[start], xtol=1e-13)
         if k + 1 < len(r):
