@@ -133,7 +133,7 @@ class Laws:
         return self.refs
 
     # -- the laws ------------------------------------------------------------------------------
-    def _muscle(self, js, name, rate, act) -> tuple[float, float]:
+    def _muscle(self, js, name, rate, act, key="muscle") -> tuple[float, float]:
         """Maxwell element on a quantity: its force (the state) and dissipation rate; stores
         the force rate for act_dyn. (0, 0) where the element is inactive."""
         muscle = self.muscles.get(name)
@@ -147,7 +147,7 @@ class Laws:
         else:
             fdot = laws.maxwell_rate(force, muscle.k, muscle.c, rate)
         self._act_dot[idx] = fdot
-        js.moments["muscle"] = force
+        js.moments[key] = force
         # A torso joint carries two elements (bending and twist): their energies add.
         js.energy["maxwell"] = js.energy.get("maxwell", 0.0) + laws.maxwell_energy(force, muscle.k)
         return force, laws.maxwell_dissipation(force, muscle.c)
@@ -213,7 +213,7 @@ class Laws:
                                    psi.value - refs.psi0[i], psidot)
             tau = tau + mw * psi.g
             fb, p5 = self._muscle(js, f"joint{i + 1}_bending", rdot, act)
-            ft, p6 = self._muscle(js, f"joint{i + 1}_twist", psidot, act)
+            ft, p6 = self._muscle(js, f"joint{i + 1}_twist", psidot, act, key="muscle_twist")
             tau = tau + fb * r.g + ft * psi.g
             qfrc += (self._jr[i] - self._jr[i + 1]).T @ tau
             power += p1 + p2 + p3 + p4 + p5 + p6
