@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import dataclasses
 import itertools
 import json
 import math
@@ -69,7 +70,11 @@ DISTRIBUTIONS = {
     "normal": ("mean", "std"),
     "choice": ("values",),
 }
-TOP_KEYS = ("scenario", "method", "samples", "seed", "set", "parameters", "chunk")
+TOP_KEYS = ("scenario", "method", "samples", "seed", "set", "parameters", "chunk", "moments")
+# Per-law moment peaks: "auto" (the plugin's moment sensors where it has them; the reference
+# laws on the reference path), "reference" (the reference laws at every step, on any path:
+# exact but ~0.3 ms a step), "none".
+MOMENTS = ("auto", "reference", "none")
 
 
 def _number(source, key, value) -> float:
@@ -98,6 +103,24 @@ class Parameter:
     key: str
     kind: str
     args: tuple
+    unit: str | None = None   # sampled numbers go to the scenario as "<number> <unit>"
+
+    def representative(self):
+        """A central value, used to check the scenario accepts the key before any case runs."""
+        if self.kind in ("values", "choice"):
+            return self.args[0]
+        a, b = self.args[:2]
+        if self.kind in ("loguniform", "logspace"):
+            return math.sqrt(a * b)
+        if self.kind == "normal":
+            return a
+        return (a + b) / 2
+
+    def scenario_value(self, value):
+        """The value as the scenario reads it (with the unit, when one is given)."""
+        if self.unit is None or isinstance(value, (bool, str)):
+            return value
+        return f"{value!r} {self.unit}"
 
     def grid(self) -> tuple:
         if self.kind == "values":
@@ -123,8 +146,18 @@ def _parameter(source: str, method: str, key: str, table) -> Parameter:
     if not isinstance(table, dict):
         raise SweepFileError(source, where, "expected a table, e.g. { values = [1, 2] } or "
                              "{ distribution = \"uniform\", low = 0, high = 1 }")
+    table = dict(table)
+    unit = table.pop("unit", None)
+    if unit is not None and (not isinstance(unit, str) or not unit.strip()):
+        raise SweepFileError(source, f"{where}.unit", f"{unit!r}: expected a unit text, e.g. "
+                             "\"ft*lbf\"")
+    par = _parameter_values(source, method, where, key, table)
+    return dataclasses.replace(par, unit=unit)
+
+
+def _parameter_values(source: str, method: str, where: str, key: str, table: dict) -> Parameter:
     if method == "grid":
-        allowed = {"values", "low", "high", "num", "spacing"}
+        allowed = {"values", "low", "high", "num", "spacing", "unit"}
         for k in table:
             if k not in allowed:
                 raise SweepFileError(source, f"{where}.{k}", "unknown key; a grid parameter "
@@ -164,7 +197,7 @@ def _parameter(source: str, method: str, key: str, table) -> Parameter:
     for k in table:
         if k != "distribution" and k not in need:
             raise SweepFileError(source, f"{where}.{k}", f"unknown key for a {dist} "
-                                 f"distribution; it takes {', '.join(need)}")
+                                 f"distribution; it takes {', '.join(need)} (and unit)")
     for k in need:
         if k not in table:
             raise SweepFileError(source, where, f"missing key '{k}' ({dist} takes "
@@ -196,7 +229,8 @@ class Sweep:
     fixed: tuple[tuple[str, object], ...] = ()
     samples: int = 0
     seed: int = 0
-    chunk: int = 16              # cases per rollout call
+    chunk: int = 16              # cases per task (progress and Dask granularity)
+    moments: str = "auto"
 
     @property
     def size(self) -> int:
@@ -220,13 +254,32 @@ class Sweep:
         return dict(reversed(list(out.items())))
 
     def settings(self, index: int) -> dict[str, object]:
-        """All scenario settings of case `index`: the fixed ones, then the varied ones."""
-        return {**dict(self.fixed), **self.case(index)}
+        """All scenario settings of case `index` as the scenario reads them (units applied):
+        the fixed ones, then the varied ones."""
+        units = {p.key: p for p in self.parameters}
+        varied = {k: units[k].scenario_value(v) for k, v in self.case(index).items()}
+        return {**dict(self.fixed), **varied}
+
+    def inputs(self, index: int) -> dict[str, object]:
+        """Table columns of the inputs of case `index`: 'in.<key>' (with ' (<unit>)')."""
+        out = {f"in.{k}": v for k, v in self.fixed}
+        case = self.case(index)
+        for p in self.parameters:
+            out[f"in.{p.key}" + (f" ({p.unit})" if p.unit else "")] = case[p.key]
+        return out
+
+    def representative(self) -> dict[str, object]:
+        """Fixed settings and a central value of every varied one (scenario values)."""
+        return {**dict(self.fixed),
+                **{p.key: p.scenario_value(p.representative()) for p in self.parameters}}
 
 
 def parse_sweep(doc: dict, source: str = "<sweep>", base: Path | None = None,
-                scenario_keys: Callable[[str], dict[str, str]] | None = None) -> Sweep:
-    """Validate a sweep document; raise SweepFileError naming the first bad key."""
+                check_keys: bool = True) -> Sweep:
+    """Validate a sweep document; raise SweepFileError naming the first bad key.
+
+    check_keys: also ask the scenario whether it knows every setting (at a central value of
+    each), so a misspelt key stops the sweep before any case runs."""
     for key in doc:
         if key not in TOP_KEYS:
             raise SweepFileError(source, key, f"unknown key; allowed keys are {', '.join(TOP_KEYS)}")
@@ -247,12 +300,6 @@ def parse_sweep(doc: dict, source: str = "<sweep>", base: Path | None = None,
     fixed = doc.get("set", {})
     if not isinstance(fixed, dict):
         raise SweepFileError(source, "set", "expected a table of fixed settings")
-    keys = (scenario_keys or scenario_settings)(scenario)
-    for section, table in (("set", fixed), ("parameters", params)):
-        for key in table:
-            if key not in keys:
-                raise SweepFileError(source, f"{section}.{key}", "unknown scenario parameter; "
-                                     f"allowed are {', '.join(keys)}")
     both = set(fixed) & set(params)
     if both:
         key = min(both)
@@ -284,8 +331,20 @@ def parse_sweep(doc: dict, source: str = "<sweep>", base: Path | None = None,
         if not isinstance(value, (bool, int, float, str)):
             raise SweepFileError(source, f"set.{key}", f"{value!r}: expected a number, boolean "
                                  "or string")
-    return Sweep(source=source, scenario=scenario, method=method, parameters=parameters,
-                 fixed=tuple(fixed.items()), samples=int(samples), seed=int(seed), chunk=chunk)
+    moments = doc.get("moments", "auto")
+    if moments not in MOMENTS:
+        raise SweepFileError(source, "moments", f"{moments!r}: allowed values are "
+                             f"{', '.join(MOMENTS)}")
+    sweep = Sweep(source=source, scenario=scenario, method=method, parameters=parameters,
+                  fixed=tuple(fixed.items()), samples=int(samples), seed=int(seed), chunk=chunk,
+                  moments=moments)
+    if check_keys:
+        bad = scenario_object(scenario).check(sweep.representative())
+        if bad is not None:
+            key, message = bad
+            section = "set" if key in fixed else "parameters"
+            raise SweepFileError(source, f"{section}.{key}", message)
+    return sweep
 
 
 def load_sweep(path: str | Path, **kwargs) -> Sweep:
@@ -316,7 +375,8 @@ class CaseSetup:
     l_eq: float
     muscles: list[str] = field(default_factory=list)
     callbacks: Callable[[], contextlib.AbstractContextManager] | None = None
-    laws: object = None  # physics.Laws on the reference path (per-law moments after the run)
+    laws: object = None  # physics.Laws of the case (per-law moments after the run)
+    path: str = "plugin"
 
 
 SENSOR_PREFIX = "sweep_"
@@ -376,6 +436,14 @@ class FreeRelease:
     def keys(self) -> dict[str, str]:
         return dict(self.SETTINGS)
 
+    def check(self, settings: dict) -> tuple[str, str] | None:
+        """(key, message) of the first setting this scenario does not know, else None."""
+        for key in settings:
+            if key not in self.SETTINGS:
+                return key, ("unknown scenario parameter; allowed are "
+                             f"{', '.join(self.SETTINGS)}")
+        return None
+
     def _values(self, settings: dict) -> dict:
         from .params import ParameterError
 
@@ -427,43 +495,91 @@ class FreeRelease:
         return setup_from_occupant(occ, self.posture(occ, v), v["duration"], v["timestep"], path)
 
 
+_STARTS: dict[bytes, tuple] = {}
+_STARTS_LOCK = threading.Lock()
+
+
+def _start(occ, posture, root: int, root_joint: str, timestep: float):
+    """(elastic references, qpos, qvel) of a posture, from a reference-path model. They depend
+    on the geometry and the posture only, so cases that vary laws share one computation."""
+    from . import model as model_stage
+    from . import state as state_stage
+    from .physics import Layout, References
+
+    geo = model_stage.geometry(occ)
+    parts = [np.asarray(getattr(geo, f.name), dtype=float).ravel()
+             for f in dataclasses.fields(geo)]
+    parts += [np.asarray(getattr(posture, f.name), dtype=float).ravel()
+              for f in dataclasses.fields(posture)]
+    key = f"{occ.n}|{root}|{root_joint}|".encode() + np.concatenate(parts).tobytes()
+    with _STARTS_LOCK:
+        hit = _STARTS.get(key)
+    if hit is not None:
+        return hit
+    m = model_stage.build_model(occ, root=root, root_joint=root_joint, timestep=timestep,
+                                forces="reference")
+    d = mujoco.MjData(m)
+    state_stage.apply(m, d, occ, posture)
+    hit = (References.of(m, d, Layout.of(m, occ)), d.qpos.copy(), d.qvel.copy())
+    with _STARTS_LOCK:
+        if len(_STARTS) > 256:
+            _STARTS.clear()
+        _STARTS[key] = hit
+    return hit
+
+
 def setup_from_occupant(occ, posture, duration: float, timestep: float, path: str = "plugin",
                         root: int = 1, root_joint: str = "free") -> CaseSetup:
     """A free-motion case (no forced coordinates) of an occupant from a posture; the elastic
     equilibrium is the starting posture (SPEC §4.3)."""
     from . import model as model_stage
     from . import state as state_stage
-    from .physics import Laws, Layout, References
+    from .model import muscle_elements
+    from .physics import Laws
 
-    base = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
-                                  forces="reference")
-    add_summary_sensors(base)
-    m = base.compile()
-    d = mujoco.MjData(m)
-    state_stage.apply(m, d, occ, posture)
+    steps = round(duration / timestep)
+    if steps < 1:
+        raise ValueError(f"duration = {duration!r}: shorter than one step of {timestep!r} s")
     callbacks, laws = None, None
     if path == "reference":
+        spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
+                                      forces="reference")
+        add_summary_sensors(spec)
+        m = spec.compile()
+        d = mujoco.MjData(m)
+        state_stage.apply(m, d, occ, posture)
         laws = Laws(m, occ)
         laws.set_references(d)
         callbacks = laws.install
     elif path == "plugin":
-        refs = References.of(m, d, Layout.of(m, occ))
+        refs, qpos, qvel = _start(occ, posture, root, root_joint, timestep)
         spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
                                       forces="plugin", refs=refs)
         add_summary_sensors(spec)
         m = spec.compile()
         d = mujoco.MjData(m)
-        state_stage.apply(m, d, occ, posture)
+        d.qpos[:], d.qvel[:] = qpos, qvel  # same joints as the reference-path model
+        laws = _LazyLaws(m, occ, refs)
     else:
         raise ValueError(f"path = {path!r}: allowed values are plugin, reference")
-    steps = round(duration / timestep)
-    if steps < 1:
-        raise ValueError(f"duration = {duration!r}: shorter than one step of {timestep!r} s")
-    from .model import muscle_elements
-
     return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
                      muscles=[name for name, _ in muscle_elements(occ)], callbacks=callbacks,
-                     laws=laws)
+                     laws=laws, path=path)
+
+
+class _LazyLaws:
+    """physics.Laws of a plugin-path case, built only if per-law moments are asked for."""
+
+    def __init__(self, m, occ, refs):
+        self.args = (m, occ, refs)
+        self._laws = None
+
+    def evaluate(self, d):
+        if self._laws is None:
+            from .physics import Laws
+
+            self._laws = Laws(*self.args)
+        return self._laws.evaluate(d)
 
 
 FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -473,6 +589,103 @@ def full_state(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
     out = np.empty(mujoco.mj_stateSize(m, FULL))
     mujoco.mj_getState(m, d, out, FULL)
     return out
+
+
+class LibraryScenario:
+    """Sweep adapter of a vom_mj.scenario scenario (a built-in name or a file): settings are
+    its `--set` keys (scenario keys such as duration or excitation.delta_v, or occupant
+    parameters such as neck.nt.muscle_bending.level, with units as text: "16 ft*lbf").
+
+    Forced motion runs through vom_mj.forcing's Python mjcb_control at every RK4 stage, so
+    forced cases take turns on the GIL (see run_case); the laws run in the plugin."""
+
+    def __init__(self, name: str):
+        self.lib = _library()
+        self.name = name
+
+    @staticmethod
+    def _set(key: str, value) -> str:
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, str):
+            text = json.dumps(value)  # a TOML basic string
+        else:
+            text = repr(value)
+        return f"{key}={text}"
+
+    def load(self, settings: dict):
+        # The sweep needs neither the comparison model nor a video.
+        sets = ["comparison=false", "video=false"] + [self._set(k, v) for k, v in settings.items()]
+        return self.lib.load(self.name, sets)
+
+    def check(self, settings: dict) -> tuple[str, str] | None:
+        errors = (self.lib.ScenarioError, ValueError)
+        try:
+            self.lib.prepare(self.load(settings))
+            return None
+        except errors as exc:
+            whole = str(exc)
+        for key, value in settings.items():  # which one?
+            try:
+                self.lib.prepare(self.load({key: value}))
+            except errors as exc:
+                return key, str(exc)
+        return next(iter(settings), "set"), whole
+
+    def setup(self, settings: dict, path: str = "plugin") -> CaseSetup:
+        prep = self.lib.prepare(self.load(settings))
+        scn, sim = prep.scenario, prep.sim
+        steps = round(scn.duration / scn.timestep)
+        return setup_from_simulation(sim, prep.forcing, steps, path)
+
+
+def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> CaseSetup:
+    """A case from a prepared Simulation (its occupant, state, elastic references, forcing):
+    the same model rebuilt with the summary sensors, on the plugin or the reference path."""
+    from . import model as model_stage
+    from .forcing import root_element
+    from .model import muscle_elements
+    from .physics import Laws
+
+    occ, refs = sim.occ, sim.laws.refs
+    jid = mujoco.mj_name2id(sim.m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")
+    options = {"root": root_element(sim.m), "root_joint": "bowman" if jid >= 0 else "free",
+               "timestep": float(sim.m.opt.timestep)}
+    spec = model_stage.build_spec(occ, forces="plugin" if path == "plugin" else "reference",
+                                  refs=refs if path == "plugin" else None, **options)
+    add_summary_sensors(spec)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    if (m.nq, m.nv) != (sim.m.nq, sim.m.nv):
+        raise RuntimeError("the rebuilt model does not match the simulation's joints")
+    d.qpos[:], d.qvel[:], d.time = sim.d.qpos, sim.d.qvel, 0.0
+    mujoco.mj_kinematics(m, d)
+    laws = Laws(m, occ, refs) if path == "reference" else _LazyLaws(m, occ, refs)
+    hooks = []
+    if path == "reference":
+        hooks.append(laws.install)
+    if forcing is not None:
+        holder = _Holder(m, d)
+        hooks.append(lambda: forcing.install(holder))
+
+    @contextlib.contextmanager
+    def callbacks():
+        with contextlib.ExitStack() as stack:
+            for hook in hooks:
+                stack.enter_context(hook())
+            yield
+
+    return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
+                     muscles=[name for name, _ in muscle_elements(occ)],
+                     callbacks=callbacks if hooks else None, laws=laws, path=path)
+
+
+@dataclass
+class _Holder:
+    """What Forcing.install reads from a simulation: its model and data (state at t = 0)."""
+
+    m: mujoco.MjModel
+    d: mujoco.MjData
 
 
 _BUILTINS: dict[str, Callable[[], object]] = {"free": FreeRelease}
@@ -519,10 +732,9 @@ def scenario_object(name: str):
         if name in _BUILTINS:
             _SCENARIOS[name] = _BUILTINS[name]()
         else:
-            lib = _library()
-            if lib is None or not hasattr(lib, "sweep_adapter"):
+            if _library() is None:
                 raise ValueError(f"scenario {name!r}: the scenario library is not available")
-            _SCENARIOS[name] = lib.sweep_adapter(name)
+            _SCENARIOS[name] = LibraryScenario(name)
     return _SCENARIOS[name]
 
 
@@ -579,7 +791,8 @@ def _peak(time: np.ndarray, values: np.ndarray) -> tuple[float, float]:
     return float(values[k]), float(time[k])
 
 
-def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray) -> dict[str, float]:
+def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray,
+              moments: str = "auto") -> dict[str, float]:
     """Summary outputs of one case (SI, Bowman's axes and signs).
 
     states, sensors: one row per time k h, k = 0..nstep (the initial state first). Peaks are
@@ -612,8 +825,14 @@ def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray) -> dict
         act = states[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na]
         for k, name in enumerate(setup.muscles):
             out[f"muscle_{name}_peak"] = float(np.max(np.abs(act[:, k])))
-    channels = (reference_channels(setup, states) if setup.laws is not None
-                else plugin_channels(m, sensors))
+    if moments == "auto":
+        channels = plugin_channels(m, sensors)
+        if not channels and setup.path == "reference":
+            channels = reference_channels(setup, states)
+    elif moments == "reference":
+        channels = reference_channels(setup, states)
+    else:
+        channels = {}
     for name, values in channels.items():
         out[f"{name}_peak"] = float(np.max(np.abs(values)))
     return out
@@ -644,23 +863,20 @@ def plugin_channels(m: mujoco.MjModel, sensors: np.ndarray) -> dict[str, np.ndar
     return sensor_channels(m, sensors)
 
 
-def _row_failed(index: int, settings: dict, reason: str) -> dict:
-    return {"case": index, "status": "failed", "reason": reason, **_inputs(settings)}
+def _row_failed(sweep: Sweep, index: int, reason: str) -> dict:
+    return {"case": index, "status": "failed", "reason": reason, **sweep.inputs(index)}
 
 
-def _inputs(settings: dict) -> dict:
-    return {f"in.{k}": v for k, v in settings.items()}
-
-
-def _setup_case(sweep: Sweep, index: int, path: str):
-    settings = sweep.settings(index)
+def _setup_case(sweep: Sweep, index: int, path: str) -> CaseSetup | str:
+    """The case's setup, or the reason it cannot be built (a bad setting)."""
     try:
-        return settings, scenario_object(sweep.scenario).setup(settings, path=path)
+        return scenario_object(sweep.scenario).setup(sweep.settings(index), path=path)
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
-        return settings, f"bad parameter: {exc}"
+        return f"bad parameter: {exc}"
 
 
 _local = threading.local()
+_HOOKS = threading.Lock()
 
 
 def _rollout_here():
@@ -682,15 +898,17 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
     list-of-models form, which shares one MjData per thread across models, would run every
     case with the first model's laws.
     """
-    settings, setup = _setup_case(sweep, index, path)
+    setup = _setup_case(sweep, index, path)
     if isinstance(setup, str):
-        return _row_failed(index, settings, setup)
+        return _row_failed(sweep, index, setup)
     m = setup.model
     m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET  # a divergence shows as NaN
     d = mujoco.MjData(m)
     _local.warnings = []
-    # The reference laws are Python callbacks bound to this case's model (global hooks).
-    with setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext():
+    # Python callbacks (the reference laws, forcing through mjcb_control) are process-global
+    # hooks bound to one case: such cases take turns; native-only cases run side by side.
+    with (_HOOKS if setup.callbacks is not None else contextlib.nullcontext()), \
+            (setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext()):
         # One step more than asked: the sensors of step k are those of time k h, so nstep + 1
         # steps give sensors at every time 0..nstep h.
         states, sensors = _rollout_here().rollout(m, d, setup.state[None],
@@ -698,11 +916,11 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
     traj = np.vstack([setup.state[None], states[0, :setup.nstep]])
     try:
         _check_trajectory(m, traj)
-        out = summarize(setup, traj, sensors[0])
+        out = summarize(setup, traj, sensors[0], moments=sweep.moments)
     except CaseFailed as exc:
         said = "; ".join(dict.fromkeys(_local.warnings))
-        return _row_failed(index, settings, str(exc) + (f" (MuJoCo: {said})" if said else ""))
-    return {"case": index, "status": "ok", "reason": "", **_inputs(settings), **out}
+        return _row_failed(sweep, index, str(exc) + (f" (MuJoCo: {said})" if said else ""))
+    return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out}
 
 
 def _warning(message: str) -> None:
