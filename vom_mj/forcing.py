@@ -172,7 +172,8 @@ def _check_times(t, where: str) -> np.ndarray:
                            f"{t.shape})")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise ForcingError(f"{where}.t[{bad[0]}] = {t[bad[0]]!r}: times must be finite numbers")
+        raise ForcingError(f"{where}.t[{bad[0]}] = {float(t[bad[0]])!r}: times must be finite "
+                           "numbers")
     step = np.diff(t)
     bad = np.flatnonzero(step <= 0)
     if bad.size:
@@ -191,7 +192,7 @@ def _check_values(values, n: int, where: str, key: str) -> np.ndarray:
                            f"{v.shape}); one value per time is required")
     bad = np.flatnonzero(~np.isfinite(v))
     if bad.size:
-        raise ForcingError(f"{where}.{key}[{bad[0]}] = {v[bad[0]]!r}: values must be finite "
+        raise ForcingError(f"{where}.{key}[{bad[0]}] = {float(v[bad[0]])!r}: values must be finite "
                            "numbers (NaN or inf found)")
     return v
 

@@ -168,22 +168,23 @@ def _smooth(amp: float, w: float, phase: float, base: float = 0.0, rate: float =
                     lambda t: -amp * w * w * np.sin(w * t + phase))
 
 
-def trajectory_forcing(element: int = 2) -> Forcing:
-    """All six coordinates of `element` on smooth 3-D histories (m, rad)."""
+def trajectory_forcing(element: int = 2, scale: float = 1.0) -> Forcing:
+    """All six coordinates of `element` on smooth 3-D histories (m, rad); scale 1 drives the
+    torso joints into their stops within 20 ms, scale 0.2 stays clear of every stop."""
     return Forcing({
-        "x": _smooth(0.03, 30.0, 0.0, rate=2.0),
-        "y": _smooth(0.02, 25.0, 0.5),
-        "z": _smooth(0.015, 40.0, 1.0, base=0.3),
-        "yaw": _smooth(0.2, 20.0, 0.2),
-        "pitch": _smooth(0.3, 15.0, 0.0, base=-0.1),
-        "roll": _smooth(0.15, 35.0, 0.7),
+        "x": _smooth(0.03 * scale, 30.0, 0.0, rate=2.0),
+        "y": _smooth(0.02 * scale, 25.0, 0.5),
+        "z": _smooth(0.015 * scale, 40.0, 1.0, base=0.3),
+        "yaw": _smooth(0.2 * scale, 20.0, 0.2),
+        "pitch": _smooth(0.3 * scale, 15.0, 0.0, base=-0.1 * scale),
+        "roll": _smooth(0.15 * scale, 35.0, 0.7),
     }, element=element)
 
 
 def trajectory_posture(occ: params.Occupant) -> state.Posture:
     p = state.Posture.upright(occ)
     p.euler[:occ.n] = np.radians([[5.0, -15.0, 4.0], [0.0, -5.0, 0.0], [-3.0, 2.0, -2.0]])[:occ.n]
-    p.euler[occ.n] = np.radians([8.0, 5.0, 6.0])
+    p.euler[occ.n] = np.radians([5.0, -12.0, 3.0])   # inside every stop at t = 0
     p.neck = np.array([occ.neck.l_eq, np.radians(12.0), np.radians(-20.0)])
     return p
 
