@@ -38,17 +38,50 @@ class Trajectory:
     act: np.ndarray
 
 
-class Simulation:
-    """One occupant on one compiled model with the Python reference laws.
+PATHS = ("plugin", "reference")
 
+
+class _PluginLaws(Laws):
+    """The reference laws of a plugin-path simulation, kept for reporting (results evaluate
+    per-law outputs with them). The engine plugin applies the forces, so `install` hooks
+    nothing; the elastic references are plugin config, so new references rebuild the model."""
+
+    def __init__(self, sim: Simulation, m: mujoco.MjModel, occ: Occupant, refs: References):
+        super().__init__(m, occ, refs)
+        self._sim = sim
+
+    def set_references(self, d: mujoco.MjData) -> References:
+        refs = References.of(self.m, d, self.layout)
+        self._sim._use_plugin(refs, d)
+        return refs
+
+    @contextlib.contextmanager
+    def install(self):
+        yield self
+
+
+class Simulation:
+    """One occupant on one compiled model, its laws and its data.
+
+    path: "plugin" (default) applies the laws in the C engine plugin (vom_mj.plugin; the model
+    is self-contained MJCF), "reference" with the Python reference (vom_mj.physics callbacks).
+    Both give the same motion; `laws` is a physics.Laws on either path for per-law reporting.
+    On the plugin path the elastic references are part of the model: `laws.set_references(d)`
+    rebuilds `m` and `d` (the state is kept).
     forcing: optional object with `install(sim)` returning a context manager (vom_mj.forcing).
     """
 
     def __init__(self, occ: Occupant, posture: state_stage.Posture | None = None,
                  root: int = 1, root_joint: str = "free", timestep: float = 1e-4,
-                 equilibrium: state_stage.Posture | None = None, forcing=None):
+                 equilibrium: state_stage.Posture | None = None, forcing=None,
+                 path: str = "plugin"):
+        if path not in PATHS:
+            raise ValueError(f"path = {path!r}: allowed values are {', '.join(PATHS)}")
         self.occ = occ
-        self.m = model_stage.build_model(occ, root=root, root_joint=root_joint, timestep=timestep)
+        self.path = path
+        self._options = {"root": root, "root_joint": root_joint, "timestep": timestep}
+        # The reference-path model; on the plugin path only to take the elastic references.
+        self.m = model_stage.build_model(occ, **self._options)
         self.d = mujoco.MjData(self.m)
         self.laws = Laws(self.m, occ)
         self.forcing = forcing
@@ -59,6 +92,18 @@ class Simulation:
         state_stage.apply(self.m, self.d, occ, self.posture)
         if equilibrium is None:
             self.laws.set_references(self.d)
+        if path == "plugin":
+            self._use_plugin(self.laws.refs, self.d)
+
+    def _use_plugin(self, refs: References, src: mujoco.MjData) -> None:
+        """Compile the plugin-path model for these references; carry the state of `src` over."""
+        m = model_stage.build_model(self.occ, forces="plugin", refs=refs, **self._options)
+        d = mujoco.MjData(m)
+        d.qpos[:], d.qvel[:], d.act[:], d.time = src.qpos, src.qvel, src.act, src.time
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        self.m, self.d = m, d
+        self.laws = _PluginLaws(self, m, self.occ, refs)
 
     @contextlib.contextmanager
     def installed(self):
