@@ -599,6 +599,8 @@ class LibraryScenario:
     Forced motion runs through vom_mj.forcing's Python mjcb_control at every RK4 stage, so
     forced cases take turns on the GIL (see run_case); the laws run in the plugin."""
 
+    hooked = True  # every library scenario has an excitation: forced motion (mjcb_control)
+
     def __init__(self, name: str):
         self.lib = _library()
         self.name = name
@@ -906,7 +908,7 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
     d = mujoco.MjData(m)
     _local.warnings = []
     # Python callbacks (the reference laws, forcing through mjcb_control) are process-global
-    # hooks bound to one case: such cases take turns; native-only cases run side by side.
+    # hooks bound to one case (run_chunk runs such sweeps one case at a time).
     with (_HOOKS if setup.callbacks is not None else contextlib.nullcontext()), \
             (setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext()):
         # One step more than asked: the sensors of step k are those of time k h, so nstep + 1
@@ -940,10 +942,14 @@ def _capture_warnings():
 
 def run_chunk(sweep: Sweep, indices: Sequence[int], threads: int = 1,
               path: str = "plugin", pool: ThreadPoolExecutor | None = None) -> list[dict]:
-    """Rows of the cases `indices` (in that order), run on `threads` threads (the reference
-    path runs one case at a time: its callbacks are process-global)."""
+    """Rows of the cases `indices` (in that order), run on `threads` threads (cases that need
+    Python callbacks run one at a time: see below)."""
+    # Python hooks (mjcb_*) are process-global: while one case has them installed, every
+    # other MuJoCo call in the process would run them too, so such sweeps run one case at a
+    # time.
+    hooked = path == "reference" or getattr(scenario_object(sweep.scenario), "hooked", False)
     with _capture_warnings():
-        if path == "reference" or (threads <= 1 and pool is None):
+        if hooked or (threads <= 1 and pool is None):
             return [run_case(sweep, i, path) for i in indices]
         if pool is not None:
             return list(pool.map(lambda i: run_case(sweep, i, path), indices))

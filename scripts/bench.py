@@ -1,0 +1,219 @@
+"""Benchmark (not a test): the cost of one crash on each path, sweep throughput, memory.
+
+    .venv/bin/python scripts/bench.py [--repeats 5] [--cases 1000] [--quick]
+
+Prints medians of `repeats` runs (each figure says what ran):
+1. one 200 ms side-impact run (scenario `side`, its own step size) in this process with the
+   Python reference laws and with the engine plugin (both through Simulation.run, forced
+   motion through vom_mj.forcing's mjcb_control), their ratio and steps per second;
+2. the same 200 ms crash free of forced motion (built-in sweep scenario `free`, same step),
+   plugin laws only, rolled out natively (mujoco.rollout): wall time per crash;
+3. sweep throughput (crashes per second) of 200 ms `free` crashes with 1 and 2 threads,
+   and of `side` crashes (forced, so one case at a time through the Python forcing hook);
+4. peak memory (RSS) of one run, and RSS after 100 and after `cases` cases of one sweep
+   (the sweep streams rows to disk: memory must not grow with the number of cases).
+The floors of issue 4 on a 2-core machine: plugin >= 5x reference; one 200 ms crash <= 50 ms;
+>= 40 crashes/s on 2 threads. Other work on the machine slows every figure: the load average
+is printed at the start and the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from vom_mj import scenario as scenario_lib
+from vom_mj import sweep as sw
+
+DURATION = 0.2
+
+
+def rss_mb() -> float:
+    """Current resident set size (MB) from /proc."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def median_time(fn, repeats: int) -> tuple[float, list[float]]:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times
+
+
+def side_simulation(path: str):
+    scn = scenario_lib.load("side", [f"duration={DURATION}", "comparison=false", "video=false"])
+    prep = scenario_lib.prepare(scn)
+    if path == "plugin":
+        return scn, prep.sim
+    sim = prep.forcing.simulation(scn.occupant, prep.drive.posture, timestep=scn.timestep,
+                                  path="reference")
+    return scn, sim
+
+
+def one_run(path: str):
+    """A fresh 200 ms side run on `path` (construction excluded from the timing)."""
+    scn, sim = side_simulation(path)
+    state = (sim.d.qpos.copy(), sim.d.qvel.copy(), sim.d.act.copy())
+
+    def run():
+        sim.set_state(*state, time=0.0)
+        sim.run(scn.duration)
+
+    return scn, sim, run
+
+
+def free_run(path: str):
+    """A fresh 200 ms free-motion run (scenario `free` defaults) through Simulation.run."""
+    from vom_mj.simulate import Simulation
+
+    scen = sw.scenario_object("free")
+    v = scen._values({"duration": DURATION})
+    occ = scen.occupant(v)
+    sim = Simulation(occ, scen.posture(occ, v), timestep=v["timestep"], path=path)
+    state = (sim.d.qpos.copy(), sim.d.qvel.copy(), sim.d.act.copy())
+
+    def run():
+        sim.set_state(*state, time=0.0)
+        sim.run(DURATION)
+
+    return run
+
+
+def sweep_of(scenario: str, cases: int, extra: str = "") -> sw.Sweep:
+    """A seeded random sweep of `cases` 200 ms crashes."""
+    if scenario == "free":
+        params = {"head_roll_rate": {"distribution": "uniform", "low": 20.0, "high": 60.0},
+                  "muscle_level": {"distribution": "uniform", "low": 0.0, "high": 1.0}}
+        fixed = {"duration": DURATION}
+    else:
+        params = {"excitation.delta_v": {"distribution": "uniform", "low": 15.0, "high": 23.0,
+                                         "unit": "mph"}}
+        fixed = {"duration": DURATION}
+    return sw.parse_sweep({"scenario": scenario, "method": "random", "samples": cases,
+                           "seed": 1, "set": fixed, "parameters": params, "moments": "none"})
+
+
+def throughput(sweep: sw.Sweep, threads: int, repeats: int) -> tuple[float, list[float]]:
+    def go():
+        with tempfile.TemporaryDirectory() as tmp:
+            w = sw.run_sweep(sweep, Path(tmp) / "t.csv", threads=threads, progress=False)
+            assert w.failed == 0, f"{w.failed} cases failed"
+
+    med, times = median_time(go, repeats)
+    return sweep.size / med, [sweep.size / t for t in times]
+
+
+def memory_sweep(cases: int, threads: int) -> dict[str, float]:
+    """RSS after 100 and after `cases` cases of one streamed sweep."""
+    sweep = sweep_of("free", cases)
+    marks = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        writer = sw.TableWriter(Path(tmp) / "t.csv")
+        done = 0
+        with sw._capture_warnings():
+            for rows in sw.run_local(sweep, threads=threads):
+                writer.write(rows)
+                done += len(rows)
+                if done >= 100 and "after_100" not in marks:
+                    marks["after_100"] = rss_mb()
+        marks[f"after_{cases}"] = rss_mb()
+        writer.close()
+    marks["peak"] = peak_rss_mb()
+    return marks
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--cases", type=int, default=1000)
+    ap.add_argument("--quick", action="store_true", help="fewer sweep cases (a smoke run)")
+    args = ap.parse_args()
+    r = max(args.repeats, 1)
+    print(f"command: {' '.join([Path(sys.executable).name] + sys.argv)}")
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
+          f"MuJoCo {mujoco.__version__}; medians of {r} repeats")
+
+    # 1. One side run per path, in this process.
+    scn, _, run_p = one_run("plugin")
+    steps = round(scn.duration / scn.timestep)
+    rss_before = rss_mb()
+    run_p()  # warm
+    rss_one = rss_mb()
+    t_plugin, _ = median_time(run_p, r)
+    _, _, run_r = one_run("reference")
+    t_ref, _ = median_time(run_r, r)
+    print(f"\n1. side, {scn.duration * 1e3:.0f} ms at h = {scn.timestep * 1e3:g} ms ({steps} RK4 "
+          f"steps), Simulation.run, forcing by the Python mjcb_control:")
+    print(f"   Python reference: {t_ref * 1e3:9.1f} ms  ({steps / t_ref:8.0f} steps/s)")
+    print(f"   engine plugin:    {t_plugin * 1e3:9.1f} ms  ({steps / t_plugin:8.0f} steps/s)")
+    print(f"   ratio reference/plugin: {t_ref / t_plugin:.1f}x   (floor >= 5x)")
+    print(f"   RSS of the process around one plugin run: {rss_before:.0f} -> {rss_one:.0f} MB")
+    t_fr, _ = median_time(free_run("reference"), r)
+    t_fp, _ = median_time(free_run("plugin"), r)
+    print("   the same 200 ms without forced motion (scenario free), Simulation.run:")
+    print(f"   Python reference: {t_fr * 1e3:9.1f} ms  ({steps / t_fr:8.0f} steps/s)")
+    print(f"   engine plugin:    {t_fp * 1e3:9.1f} ms  ({steps / t_fp:8.0f} steps/s)")
+    print(f"   ratio reference/plugin: {t_fr / t_fp:.1f}x")
+
+    # 2. The same length of crash without forced motion, native rollout.
+    free = sweep_of("free", 1)
+    setup = sw.scenario_object("free").setup(free.settings(0), path="plugin")
+    data = mujoco.MjData(setup.model)
+    roller = mujoco.rollout.Rollout(nthread=0)
+
+    def native():
+        roller.rollout(setup.model, data, setup.state[None], nstep=setup.nstep)
+
+    native()
+    t_native, _ = median_time(native, r)
+    print(f"\n2. free-motion crash ({setup.nstep} steps, plugin laws, mujoco.rollout, "
+          f"1 thread): {t_native * 1e3:.1f} ms per crash ({setup.nstep / t_native:.0f} "
+          "steps/s)   (floor <= 50 ms)")
+
+    # 3. Sweep throughput.
+    n = 40 if args.quick else 100
+    print(f"\n3. sweep throughput, {n} cases of {DURATION * 1e3:.0f} ms, whole pipeline "
+          "(build, roll out, summarise, write):")
+    for threads in (1, 2):
+        rate, rates = throughput(sweep_of("free", n), threads, r)
+        print(f"   free, {threads} thread{'s' if threads > 1 else ' '}: {rate:6.1f} crashes/s  "
+              f"(runs: {', '.join(f'{x:.1f}' for x in rates)})"
+              + ("   (floor >= 40 on 2 threads)" if threads == 2 else ""))
+    side_n = 4 if args.quick else 10
+    rate, rates = throughput(sweep_of("side", side_n), 2, max(1, min(r, 3)))
+    print(f"   side ({side_n} cases, forced through the Python hook, one case at a time): "
+          f"{rate:.2f} crashes/s")
+
+    # 4. Memory of a long sweep.
+    cases = 200 if args.quick else args.cases
+    marks = memory_sweep(cases, threads=2)
+    print(f"\n4. RSS during one {cases}-case sweep (2 threads): after 100 cases "
+          f"{marks['after_100']:.0f} MB, after {cases} cases {marks[f'after_{cases}']:.0f} MB; "
+          f"peak RSS of this process {marks['peak']:.0f} MB")
+    print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    np.seterr(all="ignore")
+    sys.exit(main())
