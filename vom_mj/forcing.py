@@ -328,9 +328,10 @@ class Forcing:
     @classmethod
     def from_spec(cls, spec: dict, where: str = "forcing") -> Forcing:
         """From a scenario mapping: optional "element" (int), then coordinate names mapped to a
-        number (constant), a Prescription, or a table mapping with keys
-        t, q, qdot, qacc (linear interpolation) or t, q [, lam] (smoothing spline), plus
-        optional unit (of q, e.g. "deg", "in"; default rad or m) and time_unit (default "s")."""
+        number (constant), a Prescription, or a mapping: {"value": v} (constant); t, q, qdot,
+        qacc (table, linear interpolation); or t, q [, lam] (q alone, smoothing spline; lam in
+        the table's units, penalty lam * integral of q''^2 dt); each with optional unit (of q,
+        e.g. "deg", "in"; default rad or m; rates in unit/time_unit) and time_unit ("s")."""
         if not isinstance(spec, dict):
             raise ForcingError(f"{where}: a mapping is required, got {type(spec).__name__}")
         spec = dict(spec)
@@ -455,39 +456,44 @@ class Forcing:
         return Simulation(occ, posture, forcing=self, **kwargs)
 
     # -- imposing it -----------------------------------------------------------------------------
-    def control(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        """mjcb_control: generalized force on the forced dofs giving the prescribed qacc."""
-        idx = self._idx
-        d.qfrc_applied[idx] = 0.0
-        if d.nefc:
-            raise ForcingError(f"{self.where}: the model has {d.nefc} active constraints at "
-                               f"t = {d.time:.6g} s; exact forcing assumes none")
-        mujoco.mj_fwdActuation(m, d)
-        mujoco.mj_fwdAcceleration(m, d)
-        _, _, acc = self.targets(d.time)
-        mujoco.mj_solveM(m, d, self._minv, self._unit)
-        gain = self._minv[:, idx]
-        d.qfrc_applied[idx] = np.linalg.solve(gain, acc - d.qacc_smooth[idx])
+    def controller(self, m: mujoco.MjModel) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        """The mjcb_control callback for model m: at every call (each RK4 stage) it writes to
+        qfrc_applied the generalized force on the forced dofs that gives the prescribed qacc."""
+        idx = np.array([f.dof for f in self.dofs(m)], dtype=int)
+        unit = np.zeros((idx.size, m.nv))
+        unit[np.arange(idx.size), idx] = 1.0
+        minv = np.zeros_like(unit)
+
+        def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            d.qfrc_applied[idx] = 0.0
+            if d.nefc:
+                raise ForcingError(f"{self.where}: the model has {d.nefc} active constraints at "
+                                   f"t = {d.time:.6g} s; exact forcing assumes none")
+            # Smooth acceleration without our force, then (M^-1)_FF lambda = a_F - that.
+            mujoco.mj_fwdActuation(m, d)
+            mujoco.mj_fwdAcceleration(m, d)
+            _, _, acc = self.targets(d.time)
+            mujoco.mj_solveM(m, d, minv, unit)
+            d.qfrc_applied[idx] = np.linalg.solve(minv[:, idx], acc - d.qacc_smooth[idx])
+
+        control.dofs = idx
+        return control
 
     @contextlib.contextmanager
     def install(self, sim):
         """Hook the forcing into MuJoCo (global mjcb_control) for the block. At t = 0 the
         state must already be on the prescription."""
         m, d = sim.m, sim.d
-        dofs = self.dofs(m)
         if d.time == 0.0:
             self.check_initial(m, d)
-        self._idx = np.array([f.dof for f in dofs], dtype=int)
-        self._unit = np.zeros((len(dofs), m.nv))
-        self._unit[np.arange(len(dofs)), self._idx] = 1.0
-        self._minv = np.zeros_like(self._unit)
+        control = self.controller(m)
         old = mujoco.get_mjcb_control()
-        mujoco.set_mjcb_control(self.control)
+        mujoco.set_mjcb_control(control)
         try:
             yield self
         finally:
             mujoco.set_mjcb_control(old)
-            d.qfrc_applied[self._idx] = 0.0
+            d.qfrc_applied[control.dofs] = 0.0
 
     # -- results ---------------------------------------------------------------------------------
     def deviation(self, m: mujoco.MjModel, traj) -> dict[str, tuple[float, float]]:
