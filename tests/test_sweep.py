@@ -344,3 +344,77 @@ def test_parquet_needs_pyarrow_or_is_written(tmp_path):
     table = pq.read_table(out).to_pylist()
     assert [r["case"] for r in table] == [0, 1]
     assert all(math.isfinite(r["head_omega_peak"]) for r in table)
+
+
+# ---------------------------------------------------------------------------------------------
+# The native path and the scenario library
+
+
+def _head_omega(sim, traj) -> np.ndarray:
+    """|omega| of the head at every recorded step, by MuJoCo's own object velocity."""
+    m, d = sim.m, sim.d
+    head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
+    out, vel = [], np.zeros(6)
+    with sim.installed():
+        for k in range(len(traj.time)):
+            sim.set_state(traj.qpos[k], traj.qvel[k], traj.act[k], traj.time[k])
+            mujoco.mj_forward(m, d)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, head, vel, 1)
+            out.append(np.linalg.norm(vel[:3]))
+    return np.array(out)
+
+
+@pytest.mark.skipif(not _plugin_available(), reason="the engine plugin is not built")
+def test_plugin_and_reference_paths_give_the_same_summary():
+    s = sw.parse_sweep(doc(set={"duration": 0.03}, parameters={
+        "head_roll_rate": {"values": [60.0]}, "muscle_level": {"values": [0.5]}},
+        moments="reference"))
+    plugin = sw.run_chunk(s, [0], path="plugin")[0]
+    ref = sw.run_chunk(s, [0], path="reference")[0]
+    assert plugin["status"] == ref["status"] == "ok"
+    assert plugin.keys() == ref.keys()
+    assert ref["nt.M_stop_peak"] > 100.0  # the run is in the stops: a real check of the laws
+    for key, value in ref.items():
+        if isinstance(value, float):
+            assert plugin[key] == pytest.approx(value, rel=1e-7, abs=1e-9), key
+
+
+def test_scenario_library_case_matches_its_own_simulation():
+    lib = pytest.importorskip("vom_mj.scenario")
+    if "side" not in lib.builtin_names():
+        pytest.skip("the side scenario is not there")
+    from vom_mj import results
+
+    sets = {"duration": 0.01, "excitation.delta_v": "23 mph"}
+    s = sw.parse_sweep({"scenario": "side", "set": {"duration": 0.01},
+                        "parameters": {"excitation.delta_v": {"values": [23.0], "unit": "mph"}}})
+    assert s.settings(0) == {"duration": 0.01, "excitation.delta_v": "23.0 mph"}
+    row = sw.run_chunk(s, [0], path=PATH)[0]
+    assert row["status"] == "ok", row["reason"]
+    assert row["in.excitation.delta_v (mph)"] == 23.0
+
+    prep = lib.prepare(lib.load("side", [f"{k}={v!r}" if isinstance(v, float) else f'{k}="{v}"'
+                                         for k, v in sets.items()] + ["comparison=false"]))
+    traj = prep.sim.run(0.01)
+    res = results.histories(prep.sim, traj)
+    ext = res["length.l"] - prep.sim.occ.neck.l_eq
+    rel = res["relative"][:, -1]
+    assert row["neck_extension_peak"] == pytest.approx(ext.max(), rel=1e-8, abs=1e-12)
+    assert row["neck_compression_peak"] == pytest.approx((-ext).max(), rel=1e-8, abs=1e-12)
+    for k, axis in enumerate(("yaw", "pitch", "roll")):
+        assert row[f"head_rel_{axis}_min"] == pytest.approx(rel[:, k].min(), abs=1e-10)
+        assert row[f"head_rel_{axis}_max"] == pytest.approx(rel[:, k].max(), abs=1e-10)
+    assert row["head_omega_peak"] == pytest.approx(_head_omega(prep.sim, traj).max(), rel=1e-8)
+
+
+def test_scenario_library_keys_are_checked_before_any_case():
+    lib = pytest.importorskip("vom_mj.scenario")
+    if "side" not in lib.builtin_names():
+        pytest.skip("the side scenario is not there")
+    for key, words in (("excitation.delta_vv", "unknown key(s) delta_vv"),
+                       ("neck.nt.muscle_bendin.level", "unknown key 'muscle_bendin'")):
+        with pytest.raises(sw.SweepFileError) as info:
+            sw.parse_sweep({"scenario": "side",
+                            "parameters": {key: {"values": [1.0, 2.0], "unit": "mph"}}})
+        assert info.value.key == f"parameters.{key}"
+        assert words in str(info.value)
