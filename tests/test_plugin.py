@@ -108,14 +108,15 @@ def assert_close(got, want, what):
     return err
 
 
-CASES = [(False, root, rj) for root in (1, 2, 3) for rj in ("free", "bowman")]
-CASES += [(True, root, rj) for root in (1, 3, 5) for rj in ("free", "bowman")]
+CASES = [(3, root, rj) for root in (1, 2, 3) for rj in ("free", "bowman")]
+CASES += [(5, root, rj) for root in (1, 3, 5) for rj in ("free", "bowman")]
+CASES += [(1, 1, "free"), (2, 2, "bowman"), (4, 4, "free")]
 
 
-@pytest.mark.parametrize("legs, root, root_joint", CASES)
-def test_forces_and_rates_equal_reference(legs, root, root_joint):
-    occ = loaded(legs)
-    rng = np.random.default_rng(100 * root + len(root_joint) + legs)
+@pytest.mark.parametrize("n, root, root_joint", CASES)
+def test_forces_and_rates_equal_reference(n, root, root_joint):
+    occ = loaded(legs=n > 3).truncated(n)
+    rng = np.random.default_rng(100 * root + 10 * n + len(root_joint))
     m, refs = plugin_model(occ, rng, root=root, root_joint=root_joint)
     d = mujoco.MjData(m)
     laws = physics.Laws(m, occ, refs)
