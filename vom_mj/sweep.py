@@ -1,30 +1,36 @@
 """Parameter sweeps: many crashes of one scenario, one summary row per case.
 
 A sweep file (TOML) names a scenario and the parameters to vary, as a full grid or a seeded
-random sample; `vom sweep FILE` runs every case with `mujoco.rollout` across threads (locally)
-or on a Dask cluster (`--engine dask`), and writes one table of the inputs and summary outputs
-of every case. A case that fails (a bad parameter, a divergence) gets status `failed` and its
-reason; the others go on. Results stream to disk chunk by chunk, so memory does not grow with
-the number of cases, and the table is written to a temporary file and renamed at the end.
+random sample; `vom sweep FILE` runs every case with `mujoco.rollout` on a pool of threads
+(locally) or on a Dask cluster (`--engine dask`), and writes one table of the inputs and
+summary outputs of every case (see `summarize`). A case that fails (a bad parameter, a
+divergence) gets status `failed` and its reason; the others go on. Rows stream to disk as
+chunks finish, so memory does not grow with the number of cases; the table is written to a
+temporary file and renamed at the end. A malformed file is rejected before any case runs.
 
 Sweep file::
 
-    scenario = "free"            # built-in name or scenario file (relative to this file)
-    method = "random"            # "grid" or "random"
+    scenario = "side"            # a built-in name (vom run --list, or "free") or a file
+    method = "random"            # "grid" (default) or "random"
     samples = 200                # random: number of cases
     seed = 1                     # random: the sample is a function of (seed, case index)
-    [set]                        # fixed scenario settings for every case (--set keys)
-    duration = 0.1
-    [parameters]                 # varied settings (--set keys)
-    stop_scale = { distribution = "loguniform", low = 0.5, high = 2.0 }
-    muscle_level = { values = [0.0, 0.5, 1.0] }                        # grid list / choice
-    chest_pitch_deg = { low = -30.0, high = -10.0, num = 5 }           # grid linspace
-    head_roll_rate = { distribution = "normal", mean = 20.0, std = 4.0 }
+    moments = "auto"             # per-law peak moments: auto, reference (exact, slow), none
+    chunk = 16                   # cases per task (progress and Dask granularity)
+    [set]                        # fixed settings of every case (the scenario's --set keys)
+    duration = "150 ms"
+    [parameters]                 # varied settings (--set keys), optional `unit`
+    "neck.nt.muscle_bending.level" = { values = [0.0, 8.0, 16.0], unit = "ft*lbf" }
+    "excitation.delta_v" = { distribution = "uniform", low = 15, high = 23, unit = "mph" }
 
 Grid parameters take `values = [...]` or `low`, `high`, `num` (and `spacing = "log"`); random
 ones take `distribution` = uniform (low, high), loguniform (low, high), normal (mean, std) or
 choice (values). Random case i draws from numpy's PCG64 seeded with (seed, i), so a case's
-inputs do not depend on the engine, the threads or how cases are grouped.
+inputs do not depend on the engine, the threads or how cases are grouped. With `unit`, a
+number x reaches the scenario as the text "x unit"; the table column is 'in.<key> (<unit>)'.
+
+Scenarios: those of vom_mj.scenario (forced motion; the forcing is a Python mjcb_control, so
+their cases run one at a time), and the built-in `free` (the default occupant released from a
+perturbed posture, no forcing: its cases run natively in the engine plugin, side by side).
 """
 
 from __future__ import annotations
@@ -668,7 +674,8 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
         hooks.append(laws.install)
     if forcing is not None:
         holder = _Holder(m, d)
-        hooks.append(lambda: forcing.install(holder))
+        table = tabulated(forcing, float(m.opt.timestep), steps + 1)
+        hooks.append(lambda: table.install(holder))
 
     @contextlib.contextmanager
     def callbacks():
@@ -680,6 +687,37 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
     return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
                      muscles=[name for name, _ in muscle_elements(occ)],
                      callbacks=callbacks if hooks else None, laws=laws, path=path)
+
+
+def tabulated(forcing, h: float, nstep: int):
+    """The same forcing, sampled once at every RK4 stage time (multiples of h/2) of nstep
+    steps (vom_mj.forcing's `Forcing.table`): the same values at the stages, and far cheaper
+    at every stage than evaluating the analytic surrogates (scipy dense output)."""
+    return _StageTable(forcing, h, nstep)
+
+
+class _StageTable:
+    """A Forcing whose targets come from a table on the h/2 grid: a stage time falls on a
+    node (to round-off) and reads its row; any other time interpolates linearly."""
+
+    def __init__(self, forcing, h: float, nstep: int):
+        import copy
+
+        self.forcing = copy.copy(forcing)
+        self.half = h / 2
+        self.times = np.arange(2 * nstep + 2) * self.half
+        self.q, self.qd, self.qa = forcing.table(self.times)
+        self.forcing.targets = self.targets  # Forcing.control reads its targets here
+
+    def targets(self, t: float):
+        k = round(t / self.half)
+        if abs(t - k * self.half) <= 1e-9 * self.half and 0 <= k < len(self.times):
+            return self.q[k], self.qd[k], self.qa[k]
+        return tuple(np.array([np.interp(t, self.times, col) for col in a.T])
+                     for a in (self.q, self.qd, self.qa))
+
+    def install(self, sim):
+        return self.forcing.install(sim)
 
 
 @dataclass
@@ -738,11 +776,6 @@ def scenario_object(name: str):
                 raise ValueError(f"scenario {name!r}: the scenario library is not available")
             _SCENARIOS[name] = LibraryScenario(name)
     return _SCENARIOS[name]
-
-
-def scenario_settings(name: str) -> dict[str, str]:
-    """Allowed `--set` keys of a scenario, with what each means."""
-    return scenario_object(name).keys()
 
 
 # ---------------------------------------------------------------------------------------------
