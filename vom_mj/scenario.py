@@ -1,0 +1,893 @@
+"""Scenario files and `vom run`: a crash exercise in, kinematics, loads, plots and video out.
+
+A scenario is a TOML file (the six exercises of thesis Chapter 10 ship in vom_mj/scenarios/):
+
+    name, title, section, source    what it is and where its excitation comes from (text)
+    occupant = "default"            "default" (§8.1), "legs" (n = 5) or a parameter file path
+                                    (relative to the scenario file)
+    duration = "150 ms"             > 0; a number means seconds
+    timestep = "0.1 ms"             RK4 step; a number means seconds
+    output_interval = "1 ms"        row spacing of timeseries.csv (peaks use every step)
+    camera = "front"                video view: side, front, oblique, top
+    comparison = true               also run the HSRI-like comparison model (vom_mj.comparison)
+    video = true
+    [parameters]                    changes to the occupant file in its own (thesis) units, by
+                                    dotted key: "element[3].mass" = "795 slug",
+                                    "neck.nt.stop_bending_k" = ["94.5 ft*lbf/deg"]
+    [initial]                       Bowman initial conditions (vom_mj.initial.posture_from_spec):
+                                    angle_unit, length_unit, time_unit, euler.<body>,
+                                    euler_rates.<body>, position, velocity, neck, neck_rates
+    [excitation]                    what drives the occupant: kind = pitch_rebound (§10.1),
+                                    lateral_pulse (§10.2-4), car_yaw (§10.5-6) or table, the
+                                    forced `element` (made the root of the tree) and the kind's
+                                    own keys (see EXCITATIONS)
+
+`--set key=value` changes any of these from the command line: a key whose first part is a
+scenario key (duration, excitation.delta_v, initial.neck.R, ...) sets it; any other key is an
+occupant parameter (neck.nt.muscle_bending.level="16 ft*lbf"). Values are read as TOML when
+they parse (0.1, true, [1, 2]) and as text otherwise ("16 ft*lbf").
+
+Errors in a scenario name the file, the key and what is allowed (ScenarioError).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import shutil
+import tempfile
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import click
+import numpy as np
+
+from . import comparison as cmp
+from . import forcing as forcing_stage
+from . import initial as initial_stage
+from . import kinematics as kin
+from . import model as model_stage
+from . import params as params_stage
+from . import state as state_stage
+from .params import ParameterError, ureg
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+TOP_KEYS = {"name", "title", "section", "source", "occupant", "duration", "timestep",
+            "output_interval", "camera", "comparison", "video", "parameters", "initial",
+            "excitation"}
+CAMERAS = ("side", "front", "oblique", "top")
+
+
+class ScenarioError(ValueError):
+    """A scenario file or --set value that is malformed or out of range."""
+
+
+def builtin_names() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def resolve(name_or_path: str | Path) -> Path:
+    """Path of a built-in scenario name or of a scenario file."""
+    text = str(name_or_path)
+    path = Path(text)
+    if path.suffix == ".toml" or path.exists() or os.sep in text:
+        if not path.is_file():
+            raise ScenarioError(f"{text}: no such scenario file (built-in scenarios: "
+                                f"{', '.join(builtin_names())})")
+        return path
+    builtin = SCENARIO_DIR / f"{text}.toml"
+    if not builtin.is_file():
+        raise ScenarioError(f"{text}: not a built-in scenario ({', '.join(builtin_names())}) "
+                            "nor a scenario file")
+    return builtin
+
+
+# ---------------------------------------------------------------------------------------------
+# Values with units
+
+def _number(where: str, value, unit: str) -> float:
+    """A value in SI `unit`: a number (taken as that unit) or text with its unit."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ScenarioError(f"{where} = {value!r}: expected a number ({unit}) or text with a "
+                            f"unit, like '1.5 {unit}'")
+    if isinstance(value, (int, float)):
+        out = float(value)
+    else:
+        try:
+            q = ureg.Quantity(value)
+            out = float(q.to(unit).magnitude) if hasattr(q, "to") else float(q)
+        except Exception as exc:  # pint raises many kinds; the message says which value
+            raise ScenarioError(f"{where} = {value!r}: cannot read as {unit} ({exc})") from None
+    if not math.isfinite(out):
+        raise ScenarioError(f"{where} = {value!r}: a finite value is required")
+    return out
+
+
+def _positive(where: str, value, unit: str) -> float:
+    out = _number(where, value, unit)
+    if not out > 0:
+        raise ScenarioError(f"{where} = {value!r}: allowed range is > 0 {unit}")
+    return out
+
+
+def _fraction(where: str, value, lo: float, hi: float) -> float:
+    out = _number(where, value, "dimensionless")
+    if not lo < out < hi:
+        raise ScenarioError(f"{where} = {value!r}: allowed range is {lo} < value < {hi}")
+    return out
+
+
+def _reject_unknown(where: str, table: dict, allowed) -> None:
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {', '.join(unknown)}; allowed keys are "
+                            f"{', '.join(sorted(allowed))}")
+
+
+# ---------------------------------------------------------------------------------------------
+# --set and parameter overrides
+
+def parse_value(text: str):
+    """A --set value: TOML when it parses (numbers, booleans, arrays, quoted text), else text."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+
+
+def _split_path(where: str, path: str) -> list:
+    """'element[3].mass' -> ['element', 3, 'mass'] (indices 1-based, as in error messages)."""
+    out: list = []
+    for part in path.split("."):
+        name, _, rest = part.partition("[")
+        if not name:
+            raise ScenarioError(f"{where}: empty key part in {path!r}")
+        out.append(name)
+        while rest:
+            idx, sep, rest = rest.partition("]")
+            if not sep or not idx.isdigit() or int(idx) < 1 or (rest and not rest.startswith("[")):
+                raise ScenarioError(f"{where}: bad index in {path!r}; write e.g. element[3].mass "
+                                    "(elements and joints count from 1)")
+            out.append(int(idx))
+            rest = rest[1:] if rest else rest
+    return out
+
+
+def _set_path(where: str, doc: dict, path: str, value, create: bool = True) -> None:
+    parts = _split_path(where, path)
+    node = doc
+    for k, part in enumerate(parts[:-1]):
+        nxt = parts[k + 1]
+        if isinstance(part, int):
+            if not isinstance(node, list) or part > len(node):
+                have = len(node) if isinstance(node, list) else 0
+                raise ScenarioError(f"{where}: {path}: index {part} is out of range (the list "
+                                    f"has {have} entries, counted from 1)")
+            node = node[part - 1]
+            continue
+        if not isinstance(node, dict):
+            raise ScenarioError(f"{where}: {path}: {parts[k - 1]!r} is a value, not a table")
+        if part not in node:
+            if not create:
+                raise ScenarioError(f"{where}: {path}: no key {part!r}")
+            node[part] = [] if isinstance(nxt, int) else {}
+        node = node[part]
+    last = parts[-1]
+    if isinstance(last, int):
+        if not isinstance(node, list) or last > len(node):
+            raise ScenarioError(f"{where}: {path}: index {last} is out of range")
+        node[last - 1] = value
+    elif not isinstance(node, dict):
+        raise ScenarioError(f"{where}: {path}: cannot set {last!r} inside a value")
+    else:
+        node[last] = value
+
+
+def _flatten(table: dict, prefix: str = "") -> dict:
+    """Nested parameter tables to dotted keys (leaves: values and inline muscle tables)."""
+    out = {}
+    for key, value in table.items():
+        path = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            out.update(_flatten(value, path))
+        else:
+            out[path] = value
+    return out
+
+
+def apply_sets(doc: dict, sets, where: str = "--set") -> dict:
+    """A copy of a scenario document with --set key=value items applied."""
+    doc = copy.deepcopy(doc)
+    for item in sets:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ScenarioError(f"{where} {item!r}: expected key=value, e.g. duration=0.1 or "
+                                'neck.nt.muscle_bending.level="16 ft*lbf"')
+        value = parse_value(raw)
+        head = _split_path(where, key)[0]
+        if head == "parameters":
+            doc.setdefault("parameters", {})
+            doc["parameters"][key[len("parameters."):]] = value
+        elif head in TOP_KEYS:
+            _set_path(f"{where} {key}", doc, key, value)
+        else:
+            doc.setdefault("parameters", {})[key] = value
+    return doc
+
+
+def occupant_for(doc: dict, base: Path | None, where: str) -> params_stage.Occupant:
+    """The scenario's occupant: its file with the [parameters] changes applied (thesis units)."""
+    name = doc.get("occupant", "default")
+    if not isinstance(name, str):
+        raise ScenarioError(f"{where}: occupant = {name!r}: allowed are 'default', 'legs' or a "
+                            "parameter file path")
+    if name == "default":
+        path = params_stage.DEFAULT_FILE
+    elif name == "legs":
+        path = params_stage.LEGS_FILE
+    else:
+        path = Path(name)
+        if not path.is_absolute() and base is not None:
+            path = base / path
+        if not path.is_file():
+            raise ScenarioError(f"{where}: occupant = {name!r}: no such parameter file ({path})")
+    try:
+        odoc = params_stage._read_doc(path)
+    except ParameterError as exc:
+        raise ScenarioError(f"{where}: occupant: {exc}") from None
+    changes = doc.get("parameters", {})
+    if not isinstance(changes, dict):
+        raise ScenarioError(f"{where}: parameters: a table of dotted keys is required")
+    for key, value in _flatten(changes).items():
+        _set_path(f"{where}: parameters", odoc, key, value)
+    try:
+        return params_stage.occupant_from_dict(odoc, source=f"{where}: parameters")
+    except ParameterError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+# ---------------------------------------------------------------------------------------------
+# Excitations (surrogates of the HSRI 3-D outputs that survive only as figures)
+
+Function = forcing_stage.Function
+
+
+def _segments(rhs, breaks, horizon):
+    """Integrate y'' = rhs(t, y, y') from rest on [0, horizon] (DOP853, rtol 1e-12) with
+    restarts at the input's breakpoints; returns (q, qdot, qacc) callables of t (arrays ok)."""
+    from scipy.integrate import solve_ivp
+
+    edges = [0.0] + sorted(b for b in breaks if 0.0 < b < horizon) + [horizon]
+    sols = []
+    y0 = [0.0, 0.0]
+    for a, b in zip(edges[:-1], edges[1:]):
+        s = solve_ivp(lambda t, y: [y[1], rhs(t, y[0], y[1])], (a, b), y0, method="DOP853",
+                      rtol=1e-12, atol=1e-14, dense_output=True)
+        if not s.success:
+            raise ScenarioError(f"excitation: integrating the surrogate failed ({s.message})")
+        sols.append(s.sol)
+        y0 = s.y[:, -1]
+    starts = np.array(edges[:-1])
+    last = [None, None]  # the forcing asks for q, qdot, qacc of several coordinates at one t
+
+    def state(t):
+        if np.ndim(t) == 0:
+            if last[0] == float(t):
+                return last[1]
+            last[0], last[1] = float(t), None
+            last[1] = state(np.array([float(t)]))[:, 0]
+            return last[1]
+        t = np.asarray(t, dtype=float)
+        flat = np.atleast_1d(t)
+        seg = np.clip(np.searchsorted(starts, flat, side="right") - 1, 0, len(sols) - 1)
+        out = np.empty((2, flat.size))
+        for k in np.unique(seg):
+            mask = seg == k
+            out[:, mask] = sols[k](flat[mask])
+        return out
+
+    def q(t):
+        return state(t)[0]
+
+    def qd(t):
+        return state(t)[1]
+
+    def qa(t):
+        y = state(t)
+        tt = np.asarray(t, dtype=float)
+        if tt.ndim == 0:
+            return rhs(float(tt), y[0], y[1])
+        return np.array([rhs(float(x), a, b) for x, a, b in zip(tt, y[0], y[1])])
+
+    return q, qd, qa
+
+
+@dataclass
+class Drive:
+    """What an excitation makes of a scenario: forced coordinates of VOM's `element` and of
+    the comparison torso, VOM's initial posture, the comparison's initial posture, notes."""
+
+    element: int
+    vom: dict
+    comparison: dict
+    posture: object
+    comparison_posture: cmp.ComparisonPosture
+    description: str
+    notes: dict = field(default_factory=dict)
+
+
+def _comparison_posture(coords: dict, neck=np.zeros(3), neck_rates=np.zeros(3)):
+    """Comparison torso on its forcing at t = 0; head relative angles given."""
+    torso = np.zeros(6)
+    rates = np.zeros(6)
+    for k, name in enumerate(cmp.ROOT_COORDS):
+        if name in coords:
+            q, qd, _ = forcing_stage.as_prescription(coords[name], name, "comparison")(0.0)
+            torso[k], rates[k] = q, qd
+    return cmp.ComparisonPosture(torso, rates, np.asarray(neck, float), np.asarray(neck_rates, float))
+
+
+def _centre(occ, posture, element: int) -> np.ndarray:
+    """Bowman inertial position (m) of an element's mass centre in a posture."""
+    import mujoco
+
+    m = model_stage.build_model(occ)
+    d = mujoco.MjData(m)
+    state_stage.apply(m, d, occ, posture)
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"element{element}")
+    return kin.C @ d.xpos[body]
+
+
+def _relative_head(posture) -> np.ndarray:
+    """Head yaw, pitch, roll relative to element 1 of a VOM posture (rad)."""
+    a1 = kin.matrix_from_euler(*posture.euler[0])
+    ah = kin.matrix_from_euler(*posture.euler[-1])
+    return kin.relative_euler(a1, ah)
+
+
+def excite_pitch_rebound(scn, table: dict, posture) -> Drive:
+    """§10.1 frontal: hip stopped at once, torso pitch forced with a rebound history.
+
+    Keys: element (2: the thesis forces theta_2), v0 (forward speed before the impact),
+    peak_time (time of the largest forward pitch) or peak_pitch (its value, negative),
+    damping (zeta, 0 < zeta < 1), rate0
+    ("comparison": the torso pitch rate just after the comparison model's own hip-stop impact,
+    as the thesis took HSRI 3-D's; or a value in rad/s or deg/s).
+
+    theta(t) = (rate0 / wd) exp(-zeta w t) sin(wd t): the free response of a torsional
+    spring-damper at the hip (the restraint that makes HSRI 3-D's torso rebound), w and wd set
+    by zeta and peak_time or peak_pitch. The comparison torso pitches with the same theta(t) about the same
+    hip point (its mass centre on VOM's chest mass centre)."""
+    where = f"{scn.where}: excitation"
+    _reject_unknown(where, table, {"kind", "element", "v0", "peak_time", "peak_pitch",
+                                   "damping", "rate0", "hip"})
+    element = int(table.get("element", 2))
+    v0 = _positive(f"{where}.v0", table.get("v0", "15 mph"), "m/s")
+    if ("peak_time" in table) == ("peak_pitch" in table):
+        raise ScenarioError(f"{where}: give exactly one of peak_time (when the largest forward "
+                            "pitch is reached) and peak_pitch (its value)")
+    zeta = _fraction(f"{where}.damping", table.get("damping", 0.2), 0.0, 1.0)
+    hip = table.get("hip", "element3")
+    occ = scn.occupant
+    names = [f"element{i}" for i in range(1, occ.n + 1)]
+    if hip not in names:
+        raise ScenarioError(f"{where}.hip = {hip!r}: allowed: {', '.join(names)}")
+    hip_index = names.index(hip) + 1
+    offset = _centre(occ, posture, hip_index) - _centre(occ, posture, 1)
+    if abs(offset[0]) > 1e-9 * np.linalg.norm(offset) or abs(offset[1]) > 1e-9 * np.linalg.norm(offset):
+        raise ScenarioError(f"{where}: pitch_rebound needs the chest mass centre straight above "
+                            f"the hip ({hip}) at t = 0 (an upright torso); the initial posture "
+                            "puts it elsewhere")
+    arm = float(np.linalg.norm(offset))  # chest mass centre to the hip point
+    p = cmp.from_occupant(occ)
+    rate_spec = table.get("rate0", "comparison")
+    notes = {"v0_m_s": v0, "hip_arm_m": arm}
+    neck_rates = np.zeros(3)
+    if rate_spec == "comparison":
+        rate0, neck_rates, info = comparison_hip_impact(p, v0, arm)
+        notes.update(info)
+    else:
+        rate0 = _number(f"{where}.rate0", rate_spec, "rad/s")
+    if not rate0 < 0:
+        raise ScenarioError(f"{where}.rate0 = {rate0:.6g} rad/s: a forward (negative) pitch rate "
+                            "is required")
+    # Largest |theta| at wd t = acos(zeta); its value is |rate0|/w exp(-zeta acos(zeta)/sqrt(1-z^2)).
+    decay = math.exp(-zeta * math.acos(zeta) / math.sqrt(1.0 - zeta * zeta))
+    if "peak_time" in table:
+        t_peak = _positive(f"{where}.peak_time", table["peak_time"], "s")
+        wd = math.acos(zeta) / t_peak
+        w = wd / math.sqrt(1.0 - zeta * zeta)
+    else:
+        a_peak = _number(f"{where}.peak_pitch", table["peak_pitch"], "rad")
+        if not -math.pi / 2 < a_peak < 0:
+            raise ScenarioError(f"{where}.peak_pitch = {table['peak_pitch']!r}: allowed range is "
+                                "-90 < peak_pitch < 0 deg (forward pitch is negative)")
+        w = abs(rate0) / abs(a_peak) * decay
+        wd = w * math.sqrt(1.0 - zeta * zeta)
+        t_peak = math.acos(zeta) / wd
+    sig = zeta * w
+
+    def q(t):
+        return rate0 / wd * np.exp(-sig * t) * np.sin(wd * t)
+
+    def qd(t):
+        return rate0 * np.exp(-sig * t) * (np.cos(wd * t) - sig / wd * np.sin(wd * t))
+
+    def qa(t):
+        return rate0 / wd * np.exp(-sig * t) * (-2 * sig * wd * np.cos(wd * t)
+                                                + (sig * sig - wd * wd) * np.sin(wd * t))
+
+    pitch = Function(q, qd, qa, f"torso pitch rebound: {math.degrees(rate0):.4g} deg/s at t = 0, "
+                     f"peak at {t_peak * 1e3:.4g} ms, zeta = {zeta:.3g}")
+    # Comparison torso: mass centre `arm` above the fixed hip, pitching with theta(t).
+    chest = np.asarray(posture.position, dtype=float)
+    x0, z0 = chest[0], chest[2]
+    cx = Function(lambda t: x0 - arm * np.sin(q(t)),
+                  lambda t: -arm * np.cos(q(t)) * qd(t),
+                  lambda t: arm * np.sin(q(t)) * qd(t) ** 2 - arm * np.cos(q(t)) * qa(t))
+    cz = Function(lambda t: z0 + arm * (1.0 - np.cos(q(t))),
+                  lambda t: arm * np.sin(q(t)) * qd(t),
+                  lambda t: arm * np.cos(q(t)) * qd(t) ** 2 + arm * np.sin(q(t)) * qa(t))
+    comp = {"x": cx, "y": float(chest[1]), "z": cz, "yaw": 0.0, "pitch": pitch, "roll": 0.0}
+    vom_posture = initial_stage.frontal_rates(occ, posture, v0, rate0,
+                                              stopped=f"element{hip_index}")
+    notes.update(rate0_rad_s=rate0, omega_rad_s=w, zeta=zeta, peak_time_s=t_peak,
+                 peak_pitch_rad=float(q(t_peak)))
+    return Drive(element, {"pitch": pitch}, comp, vom_posture,
+                 _comparison_posture(comp, _relative_head(vom_posture), neck_rates),
+                 pitch.describe(), notes)
+
+
+def comparison_hip_impact(p: cmp.ComparisonParams, v0: float, arm: float):
+    """The comparison model moving forward at v0, its hip (a point `arm` below the torso mass
+    centre) stopped at once (vom_mj.impact): torso pitch rate and head relative rates after."""
+    from . import impact
+
+    sim = cmp.ComparisonSimulation(p)
+    lay = sim.laws.layout
+    sim.d.qvel[lay.root_dof["x"]] = v0
+    hit = impact.stop_point(sim.m, sim.d, ("element1", (0.0, 0.0, arm)), "xyz")
+    rate = float(sim.d.qvel[lay.root_dof["pitch"]])
+    neck = np.array([sim.d.qvel[k] for k in lay.neck_dof])
+    return rate, neck, {"impact_energy_lost_J": hit.energy_lost,
+                        "impulse_N_s": hit.impulse.tolist()}
+
+
+def _haversine(dv: float, T: float):
+    """Vehicle y acceleration (dv/T)(1 - cos 2 pi t/T) on [0, T], its velocity change and
+    displacement (from 0), as callables (arrays ok)."""
+    k = 2 * math.pi / T
+
+    def acc(t):
+        t = np.asarray(t, dtype=float)
+        return np.where(t < T, dv / T * (1 - np.cos(k * np.minimum(t, T))), 0.0)
+
+    def vel(t):
+        t = np.asarray(t, dtype=float)
+        s = np.minimum(t, T)
+        return dv / T * (s - np.sin(k * s) / k)
+
+    def pos(t):
+        t = np.asarray(t, dtype=float)
+        s = np.minimum(t, T)
+        inside = dv / T * (s * s / 2 - (1 - np.cos(k * s)) / k ** 2)
+        return inside + np.where(t > T, dv * (t - T), 0.0)
+
+    return acc, vel, pos
+
+
+def excite_lateral_pulse(scn, table: dict, posture) -> Drive:
+    """§10.2-10.4 side: the vehicle, sliding left, stops against an object; the chest is
+    forced (x, y, z, yaw, pitch, roll) as a belted torso rolling about the lap belt.
+
+    Keys: element (1), delta_v (the vehicle's speed change; it starts at y-speed -delta_v),
+    pulse (duration T of the haversine acceleration (delta_v/T)(1 - cos 2 pi t/T)), pivot (the
+    roll centre's distance below the chest mass centre), roll_peak (the torso roll extreme,
+    negative = toward the left), roll_frequency (w), roll_damping (zeta).
+
+    Chest: x = x0, y = y0 + y_vehicle(t) + pivot sin(phi), z = z0 + pivot (1 - cos(phi)),
+    yaw = pitch = 0, roll = phi, with phi'' + 2 zeta w phi' + w^2 phi = -G a(t) from rest and
+    G set so the extreme of phi is roll_peak. The comparison torso gets the same six."""
+    where = f"{scn.where}: excitation"
+    _reject_unknown(where, table, {"kind", "element", "delta_v", "pulse", "pivot", "roll_peak",
+                                   "roll_frequency", "roll_damping"})
+    element = int(table.get("element", 1))
+    dv = _positive(f"{where}.delta_v", table.get("delta_v", "19 mph"), "m/s")
+    T = _positive(f"{where}.pulse", table.get("pulse", "80 ms"), "s")
+    rho = _number(f"{where}.pivot", table.get("pivot", "11.5 in"), "m")
+    if rho < 0:
+        raise ScenarioError(f"{where}.pivot = {rho!r}: allowed range is >= 0 m")
+    peak = _number(f"{where}.roll_peak", table.get("roll_peak", "-35 deg"), "rad")
+    if not abs(peak) < math.pi / 2:
+        raise ScenarioError(f"{where}.roll_peak: allowed range is -90 < roll_peak < 90 deg")
+    w = _positive(f"{where}.roll_frequency", table.get("roll_frequency", "14 rad/s"), "rad/s")
+    zeta = _fraction(f"{where}.roll_damping", table.get("roll_damping", 0.5), 0.0, 10.0)
+    acc, vel, pos = _haversine(dv, T)
+    horizon = max(scn.duration, T + 12.0 / (zeta * w)) + 0.05
+    uq, uqd, uqa = _segments(lambda t, y, yd: -2 * zeta * w * yd - w * w * y - float(acc(t)),
+                             [T], horizon)
+    grid = np.linspace(0.0, horizon, 20001)
+    unit_peak = uq(grid)[np.argmax(np.abs(uq(grid)))]
+    gain = peak / unit_peak if unit_peak != 0 else 0.0
+    t_peak = float(grid[np.argmax(np.abs(uq(grid)))])
+
+    def phi(t):
+        return gain * uq(t)
+
+    def phid(t):
+        return gain * uqd(t)
+
+    def phia(t):
+        return gain * uqa(t)
+
+    x0, y0, z0 = (float(v) for v in posture.position)
+    coords = {
+        "x": x0,
+        "y": Function(lambda t: y0 - dv * np.asarray(t) + pos(t) + rho * np.sin(phi(t)),
+                      lambda t: -dv + vel(t) + rho * np.cos(phi(t)) * phid(t),
+                      lambda t: acc(t) - rho * np.sin(phi(t)) * phid(t) ** 2
+                      + rho * np.cos(phi(t)) * phia(t)),
+        "z": Function(lambda t: z0 + rho * (1 - np.cos(phi(t))),
+                      lambda t: rho * np.sin(phi(t)) * phid(t),
+                      lambda t: rho * np.cos(phi(t)) * phid(t) ** 2 + rho * np.sin(phi(t)) * phia(t)),
+        "yaw": 0.0,
+        "pitch": 0.0,
+        "roll": Function(phi, phid, phia, "torso roll"),
+    }
+    text = (f"lateral haversine pulse, delta-v {dv:.4g} m/s over {T * 1e3:.4g} ms (peak "
+            f"{2 * dv / T / 9.80665:.3g} g); torso roll to {math.degrees(peak):.4g} deg at "
+            f"{t_peak * 1e3:.4g} ms about a point {rho:.4g} m below the chest mass centre")
+    notes = {"delta_v_m_s": dv, "pulse_s": T, "peak_acceleration_m_s2": 2 * dv / T,
+             "roll_peak_rad": peak, "roll_peak_time_s": t_peak, "roll_gain_per_m": gain}
+    return Drive(element, coords, dict(coords), posture,
+                 _comparison_posture(coords, _relative_head(posture)), text, notes)
+
+
+def car_yaw(acc1: float, t_r: float, acc2: float):
+    """The §10.5 vehicle yaw: acceleration acc1 on [0, t_r], then acc2 until the yaw rate is 0
+    (t_max), then at rest. Returns (psi, psidot, psiddot) callables and t_max."""
+    rate_r = acc1 * t_r
+    t_max = t_r + (-rate_r / acc2 if acc2 < 0 else math.inf)
+    psi_r = 0.5 * acc1 * t_r * t_r
+
+    def parts(t):
+        t = np.asarray(t, dtype=float)
+        s = np.minimum(t, t_max) - t_r
+        p1 = 0.5 * acc1 * np.minimum(t, t_r) ** 2
+        p2 = psi_r + rate_r * s + 0.5 * acc2 * s * s
+        return t, np.where(t <= t_r, p1, p2)
+
+    def psi(t):
+        return parts(t)[1]
+
+    def rate(t):
+        t = np.asarray(t, dtype=float)
+        return np.where(t <= t_r, acc1 * t, np.where(t < t_max, rate_r + acc2 * (t - t_r), 0.0))
+
+    def accel(t):
+        t = np.asarray(t, dtype=float)
+        return np.where(t < t_r, acc1, np.where(t < t_max, acc2, 0.0))
+
+    return psi, rate, accel, t_max
+
+
+def excite_car_yaw(scn, table: dict, posture) -> Drive:
+    """§10.5-10.6 oblique: the car yaws about its centre (fully specified in the thesis); the
+    forced element (3: pelvis, §10.5; 1: chest, §10.6) follows the occupant torso yaw, which
+    lags the car through the belts.
+
+    Keys: element, yaw_acceleration (0 < t < impact_time), impact_time, spin_down (the
+    negative tyre-friction yaw acceleration after it), belt_frequency (w), belt_damping (zeta).
+    Torso yaw psi_t'' = w^2 (psi_car - psi_t) + 2 zeta w (psi_car' - psi_t'), from rest; the
+    element's x, y, z (its mass centre), pitch and roll are held at their initial values.
+    The comparison torso gets the same yaw (HSRI 3-D's torso yawed purely)."""
+    where = f"{scn.where}: excitation"
+    _reject_unknown(where, table, {"kind", "element", "yaw_acceleration", "impact_time",
+                                   "spin_down", "belt_frequency", "belt_damping"})
+    element = int(table.get("element", 3))
+    acc1 = _number(f"{where}.yaw_acceleration", table.get("yaw_acceleration", "120 rad/s**2"),
+                   "rad/s**2")
+    t_r = _positive(f"{where}.impact_time", table.get("impact_time", "60 ms"), "s")
+    acc2 = _number(f"{where}.spin_down", table.get("spin_down", "-4.24 rad/s**2"), "rad/s**2")
+    if not acc2 * acc1 < 0:
+        raise ScenarioError(f"{where}.spin_down = {acc2:.6g} rad/s^2: it must oppose "
+                            "yaw_acceleration (opposite sign)")
+    w = _positive(f"{where}.belt_frequency", table.get("belt_frequency", "12 rad/s"), "rad/s")
+    zeta = _fraction(f"{where}.belt_damping", table.get("belt_damping", 1.0), 0.0, 10.0)
+    psi_c, rate_c, acc_c, t_max = car_yaw(acc1, t_r, acc2)
+    horizon = scn.duration + 0.05
+    yq, yqd, yqa = _segments(lambda t, y, yd: w * w * (float(psi_c(t)) - y)
+                             + 2 * zeta * w * (float(rate_c(t)) - yd), [t_r, t_max], horizon)
+    yaw = Function(yq, yqd, yqa, "torso yaw (car yaw through a belt lag)")
+    if not 1 <= element <= scn.occupant.n:
+        raise ScenarioError(f"{where}.element = {element}: allowed range is 1..{scn.occupant.n}")
+    centre = _centre(scn.occupant, posture, element)  # held where the posture puts it
+    coords = {"x": float(centre[0]), "y": float(centre[1]), "z": float(centre[2]), "yaw": yaw,
+              "pitch": float(posture.euler[element - 1][1]),
+              "roll": float(posture.euler[element - 1][2])}
+    comp = {"x": 0.0, "y": 0.0, "z": 0.0, "yaw": yaw, "pitch": 0.0, "roll": 0.0}
+    grid = np.linspace(0.0, scn.duration, 2001)
+    lag = np.degrees(yq(grid) - psi_c(grid))
+    k = int(np.argmin(lag))
+    text = (f"car yaw {acc1:.4g} rad/s^2 for {t_r * 1e3:.4g} ms then {acc2:.4g} rad/s^2 "
+            f"(rate peak {acc1 * t_r:.4g} rad/s, stops at {t_max:.4g} s); torso yaw through a "
+            f"belt lag (w = {w:.4g} rad/s, zeta = {zeta:.3g}): lag extreme {lag[k]:.3g} deg at "
+            f"{grid[k] * 1e3:.4g} ms")
+    notes = {"car_rate_peak_rad_s": acc1 * t_r, "car_stop_s": t_max,
+             "lag_extreme_deg": float(lag[k]), "lag_extreme_time_s": float(grid[k])}
+    return Drive(element, coords, comp, posture,
+                 _comparison_posture(comp, _relative_head(posture)), text, notes)
+
+
+def excite_table(scn, table: dict, posture) -> Drive:
+    """Tabulated forcing: `coordinates` maps coordinate names (x, y, z, yaw, pitch, roll,
+    neck_x..) to a number or a table {t, q, qdot, qacc | t, q[, lam], unit, time_unit} as
+    vom_mj.forcing reads them. The comparison torso gets the same root coordinates."""
+    where = f"{scn.where}: excitation"
+    _reject_unknown(where, table, {"kind", "element", "coordinates"})
+    element = int(table.get("element", 1))
+    coords = table.get("coordinates")
+    if not isinstance(coords, dict) or not coords:
+        raise ScenarioError(f"{where}.coordinates: a table of forced coordinates is required; "
+                            f"allowed names: {', '.join(forcing_stage.COORDINATES)}")
+    built = {}
+    for key, value in coords.items():
+        try:
+            name = forcing_stage.canonical(key, f"{where}.coordinates")
+            presc = forcing_stage.as_prescription(value, name, f"{where}.coordinates.{key}")
+        except forcing_stage.ForcingError as exc:
+            raise ScenarioError(str(exc)) from None
+        end = getattr(presc, "t_end", math.inf)
+        if end < scn.duration + scn.timestep:
+            raise ScenarioError(f"{where}.coordinates.{key}: the table ends at {end:.6g} s but "
+                                f"the run lasts {scn.duration:.6g} s; it must cover the run")
+        built[name] = presc
+    comp = {k: v for k, v in built.items() if k in cmp.ROOT_COORDS}
+    return Drive(element, built, comp, posture,
+                 _comparison_posture(comp, _relative_head(posture)),
+                 "; ".join(f"{k}: {v.describe()}" for k, v in built.items()))
+
+
+EXCITATIONS = {"pitch_rebound": excite_pitch_rebound, "lateral_pulse": excite_lateral_pulse,
+               "car_yaw": excite_car_yaw, "table": excite_table}
+
+
+# ---------------------------------------------------------------------------------------------
+# The scenario
+
+@dataclass
+class Scenario:
+    """A parsed, checked scenario (SI)."""
+
+    name: str
+    title: str
+    section: str
+    source: str
+    path: Path | None
+    doc: dict
+    occupant: params_stage.Occupant
+    duration: float
+    timestep: float
+    output_interval: float
+    camera: str
+    comparison: bool
+    video: bool
+
+    @property
+    def where(self) -> str:
+        return str(self.path) if self.path is not None else f"<scenario {self.name}>"
+
+
+def from_dict(doc: dict, path: Path | None = None, where: str | None = None) -> Scenario:
+    """Check a scenario document and return the Scenario (excitation and initial conditions
+    are checked when the run is prepared: see `prepare`)."""
+    where = where or (str(path) if path is not None else "<scenario>")
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"{where}: a TOML table is required")
+    _reject_unknown(where, doc, TOP_KEYS)
+    for key in ("excitation",):
+        if key not in doc:
+            raise ScenarioError(f"{where}: missing key '{key}' (the forcing that drives the "
+                                f"occupant; kinds: {', '.join(EXCITATIONS)})")
+    for key in ("name", "title", "section", "source"):
+        if key in doc and not isinstance(doc[key], str):
+            raise ScenarioError(f"{where}: {key} = {doc[key]!r}: text is required")
+    base = path.parent if path is not None else None
+    occ = occupant_for(doc, base, where)
+    duration = _positive(f"{where}: duration", doc.get("duration", "150 ms"), "s")
+    timestep = _positive(f"{where}: timestep", doc.get("timestep", "0.1 ms"), "s")
+    if timestep > duration:
+        raise ScenarioError(f"{where}: timestep = {timestep:.6g} s: allowed range is <= duration "
+                            f"({duration:.6g} s)")
+    interval = _positive(f"{where}: output_interval", doc.get("output_interval", "1 ms"), "s")
+    camera = doc.get("camera", "side")
+    if camera not in CAMERAS:
+        raise ScenarioError(f"{where}: camera = {camera!r}: allowed values are "
+                            f"{', '.join(CAMERAS)}")
+    flags = {}
+    for key in ("comparison", "video"):
+        value = doc.get(key, True)
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{where}: {key} = {value!r}: allowed values are true, false")
+        flags[key] = value
+    exc = doc["excitation"]
+    if not isinstance(exc, dict) or exc.get("kind") not in EXCITATIONS:
+        kind = exc.get("kind") if isinstance(exc, dict) else exc
+        raise ScenarioError(f"{where}: excitation.kind = {kind!r}: allowed values are "
+                            f"{', '.join(EXCITATIONS)}")
+    name = doc.get("name") or (path.stem if path is not None else "scenario")
+    return Scenario(name=name, title=doc.get("title", name), section=doc.get("section", ""),
+                    source=doc.get("source", ""), path=path, doc=doc, occupant=occ,
+                    duration=duration, timestep=timestep, output_interval=interval,
+                    camera=camera, comparison=flags["comparison"], video=flags["video"])
+
+
+def load(name_or_path, sets=()) -> Scenario:
+    """Read a built-in scenario name or a scenario file, apply --set items, check it."""
+    path = resolve(name_or_path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file ({exc})") from None
+    doc = apply_sets(doc, sets, where=f"{path}: --set")
+    return from_dict(doc, path)
+
+
+@dataclass
+class Prepared:
+    """A scenario ready to run: VOM and comparison simulations on their forcings."""
+
+    scenario: Scenario
+    drive: Drive
+    sim: object
+    forcing: forcing_stage.Forcing
+    comparison: cmp.ComparisonSimulation | None
+    comparison_forcing: forcing_stage.Forcing | None
+
+
+def prepare(scn: Scenario) -> Prepared:
+    """Initial conditions, excitation and both simulations; ScenarioError on bad input."""
+    from .simulate import Simulation  # noqa: F401  (Forcing.simulation builds it)
+
+    where = scn.where
+    spec = scn.doc.get("initial", {})
+    try:
+        posture = initial_stage.posture_from_spec(scn.occupant, spec, where=f"{where}: initial")
+    except initial_stage.InitialConditionError as exc:
+        raise ScenarioError(str(exc)) from None
+    table = scn.doc["excitation"]
+    element = table.get("element")
+    if element is not None and (isinstance(element, bool) or not isinstance(element, int)
+                                or not 1 <= element <= scn.occupant.n):
+        raise ScenarioError(f"{where}: excitation.element = {element!r}: allowed range is "
+                            f"1..{scn.occupant.n} (the forced torso element)")
+    try:
+        drive = EXCITATIONS[table["kind"]](scn, table, posture)
+        forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
+                                        where=f"{where}: excitation")
+        sim = forcing.simulation(scn.occupant, drive.posture, timestep=scn.timestep)
+        initial_stage.check_inside_stops(scn.occupant, sim.posture)
+    except (forcing_stage.ForcingError, initial_stage.InitialConditionError) as exc:
+        raise ScenarioError(f"{where}: {exc}" if where not in str(exc) else str(exc)) from None
+    csim = cforcing = None
+    if scn.comparison and drive.comparison:
+        p = cmp.from_occupant(scn.occupant)
+        cforcing = forcing_stage.Forcing(drive.comparison, where=f"{where}: comparison")
+        csim = cmp.ComparisonSimulation(p, drive.comparison_posture, timestep=scn.timestep,
+                                        forcing=cforcing)
+    return Prepared(scn, drive, sim, forcing, csim, cforcing)
+
+
+# ---------------------------------------------------------------------------------------------
+# Running and writing
+
+@dataclass
+class RunResult:
+    out: Path
+    files: list[str]
+    summary: dict
+    wall_s: float
+    video_note: str
+
+
+def _bar(total: int, desc: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", disable=None if enabled else True,
+                leave=False, mininterval=0.5)
+
+
+def simulate(prep: Prepared, progress: bool = True):
+    """Run VOM and the comparison model; (vom trajectory, comparison trajectory or None)."""
+    scn = prep.scenario
+    steps = round(scn.duration / scn.timestep)
+    with _bar(steps, f"{scn.name}: VOM", progress) as bar:
+        traj = prep.sim.run(scn.duration, progress=bar.update)
+    ctraj = None
+    if prep.comparison is not None:
+        with _bar(steps, f"{scn.name}: comparison", progress) as bar:
+            ctraj = prep.comparison.run(scn.duration, progress=bar.update)
+    return traj, ctraj
+
+
+def _replace_dir(tmp: Path, out: Path) -> None:
+    """Move the finished temp dir to `out`, replacing an older run there."""
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.rename(out, old)
+    os.rename(tmp, out)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def run(scn: Scenario, out: Path | str, video: bool | None = None, progress: bool = True,
+        echo=None) -> RunResult:
+    """Run a scenario and write its outputs to `out` (all or nothing: a temp dir beside it is
+    renamed at the end; on failure no `out` is left from this run)."""
+    from . import reports
+
+    echo = echo or (lambda text: None)
+    start = time.perf_counter()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    prep = prepare(scn)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        traj, ctraj = simulate(prep, progress)
+        echo(f"simulated {scn.duration * 1e3:.4g} ms in {time.perf_counter() - start:.1f} s")
+        record = reports.Record.of(prep, traj, ctraj)
+        files = reports.write_all(record, tmp)
+        note = "video skipped: disabled"
+        if video if video is not None else scn.video:
+            from . import video as video_stage
+
+            note = video_stage.write(record, tmp / "animation.mp4", progress=progress)
+            if (tmp / "animation.mp4").exists():
+                files.append("animation.mp4")
+        summary = reports.finish_summary(record, tmp, files, note,
+                                         wall_s=time.perf_counter() - start)
+        _replace_dir(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return RunResult(out, files, summary, time.perf_counter() - start, note)
+
+
+@click.command("run")
+@click.argument("scenario")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Change a scenario key or an occupant parameter, e.g. duration=0.1 or "
+                   'neck.nt.muscle_bending.level="16 ft*lbf". Repeatable.')
+@click.option("--out", "out", type=click.Path(file_okay=False), default=None,
+              help="Output directory (default: out/<scenario name>).")
+@click.option("--no-video", is_flag=True, help="Skip the MP4.")
+@click.option("--list", "list_only", is_flag=True, help="List the built-in scenarios and exit.")
+def run_command(scenario, sets, out, no_video, list_only) -> None:
+    """Run a crash SCENARIO (a built-in name or a scenario file) and write its results."""
+    if list_only:
+        for name in builtin_names():
+            s = load(name)
+            click.echo(f"{name:24s} {s.title}")
+        return
+    try:
+        scn = load(scenario, sets)
+        target = Path(out) if out else Path("out") / scn.name
+        result = run(scn, target, video=False if no_video else None, progress=True,
+                     echo=lambda text: click.echo(text, err=True))
+    except (ScenarioError, ParameterError) as exc:
+        raise click.UsageError(str(exc)) from None
+    except Exception as exc:  # a diverged run and the like: one clear line, no half output
+        from .simulate import SimulationDiverged
+
+        if isinstance(exc, SimulationDiverged):
+            raise click.ClickException(f"{scenario}: {exc}") from None
+        raise
+    click.echo(f"{scn.name}: wrote {len(result.files)} files to {result.out} "
+               f"in {result.wall_s:.1f} s")
+    click.echo(f"  {result.video_note}")
