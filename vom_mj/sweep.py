@@ -501,13 +501,14 @@ class FreeRelease:
         return setup_from_occupant(occ, self.posture(occ, v), v["duration"], v["timestep"], path)
 
 
-_STARTS: dict[bytes, tuple] = {}
+_GEOMETRY_MODELS: dict[bytes, mujoco.MjModel] = {}
 _STARTS_LOCK = threading.Lock()
 
 
 def _start(occ, posture, root: int, root_joint: str, timestep: float):
-    """(elastic references, qpos, qvel) of a posture, from a reference-path model. They depend
-    on the geometry and the posture only, so cases that vary laws share one computation."""
+    """(elastic references, qpos, qvel) of a posture, from a reference-path model. These
+    depend on the geometry and the posture only, so the model is compiled once per geometry
+    and shared (read-only) by every case that has it."""
     from . import model as model_stage
     from . import state as state_stage
     from .physics import Layout, References
@@ -515,23 +516,19 @@ def _start(occ, posture, root: int, root_joint: str, timestep: float):
     geo = model_stage.geometry(occ)
     parts = [np.asarray(getattr(geo, f.name), dtype=float).ravel()
              for f in dataclasses.fields(geo)]
-    parts += [np.asarray(getattr(posture, f.name), dtype=float).ravel()
-              for f in dataclasses.fields(posture)]
     key = f"{occ.n}|{root}|{root_joint}|".encode() + np.concatenate(parts).tobytes()
     with _STARTS_LOCK:
-        hit = _STARTS.get(key)
-    if hit is not None:
-        return hit
-    m = model_stage.build_model(occ, root=root, root_joint=root_joint, timestep=timestep,
-                                forces="reference")
+        m = _GEOMETRY_MODELS.get(key)
+    if m is None:
+        m = model_stage.build_model(occ, root=root, root_joint=root_joint, timestep=timestep,
+                                    forces="reference")
+        with _STARTS_LOCK:
+            if len(_GEOMETRY_MODELS) > 64:
+                _GEOMETRY_MODELS.clear()
+            _GEOMETRY_MODELS[key] = m
     d = mujoco.MjData(m)
     state_stage.apply(m, d, occ, posture)
-    hit = (References.of(m, d, Layout.of(m, occ)), d.qpos.copy(), d.qvel.copy())
-    with _STARTS_LOCK:
-        if len(_STARTS) > 256:
-            _STARTS.clear()
-        _STARTS[key] = hit
-    return hit
+    return References.of(m, d, Layout.of(m, occ)), d.qpos.copy(), d.qvel.copy()
 
 
 def setup_from_occupant(occ, posture, duration: float, timestep: float, path: str = "plugin",
@@ -815,10 +812,8 @@ def _bowman_euler(quat: np.ndarray) -> np.ndarray:
     reference body's frame: the rotation C R C read as intrinsic z-y-x (kinematics.relative_euler)."""
     from scipy.spatial.transform import Rotation
 
-    from .kinematics import C
-
-    r = Rotation.from_quat(quat[:, [1, 2, 3, 0]]).as_matrix()
-    return Rotation.from_matrix(C @ r @ C).as_euler("ZYX")
+    flip = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # C = diag(1, -1, -1): pi about x
+    return (flip * Rotation.from_quat(quat[:, [1, 2, 3, 0]]) * flip).as_euler("ZYX")
 
 
 def _peak(time: np.ndarray, values: np.ndarray) -> tuple[float, float]:
