@@ -381,31 +381,6 @@ def d3_pitch(path: str = "reference") -> Check:
                  f"{math.degrees(swing):.1f} deg")
 
 
-@problem("D.5-planes")
-def d5_planes(path: str = "reference") -> Check:
-    """D.5: the D.3 problem with stops (circular cone 20 deg, k = 400 N m/rad, c = 2 N m s/rad,
-    ramp 5 deg; theta1 = 0.1 rad, thetadot1 = 12 rad/s) posed in the x-z plane (pitch), the y-z
-    plane (roll) and the x-y plane (chain along y, yaw): joint angles R and the in-plane mass
-    centre coordinates agree. RK4, h = 1 ms, 0.3 s. Error relative to max R and the travel."""
-    runs = {plane: _pitch_problem(path, plane, stops=True) for plane in ("xz", "yz", "xy")}
-    ref, u0, w0 = runs["xz"]
-    rmax = max(np.max(ref["joint1.R"]), np.max(ref["joint2.R"]))
-    travel = np.max(np.abs(u0 - u0[0])) + np.max(np.abs(w0 - w0[0]))
-    err, parts = 0.0, []
-    for plane in ("yz", "xy"):
-        res, u, w = runs[plane]
-        e_r = max(np.max(np.abs(res[f"joint{i}.R"] - ref[f"joint{i}.R"])) for i in (1, 2)) / rmax
-        e_x = (np.max(np.abs(u - u0)) + np.max(np.abs(w - w0))) / travel
-        err = max(err, e_r, e_x)
-        parts.append(f"{plane} {max(e_r, e_x):.1e}")
-    stop = np.max(np.abs(ref["joint1.M_stop"]))
-    engaged = np.mean(ref["joint1.M_stop"] != 0)
-    if stop == 0:
-        return Check(math.inf, 1e-6, "stops never engaged")
-    return Check(err, 1e-6, f"h = {D3['h']:g} s, {D3['duration']:g} s; {', '.join(parts)}; "
-                 f"stop engaged {engaged:.0%} of samples, peak {stop:.1f} N m")
-
-
 # ---------------------------------------------------------------------------------------------
 # D.4 pitching with stop damping and the ramp
 
@@ -456,6 +431,31 @@ def d4_ramp(path: str = "reference") -> Check:
     err = np.max(np.abs(theta - cf)) / cf[-1]
     return Check(err, 1e-6, f"h = {D4['h']:g} s, {D4['duration']:g} s; ramp end at "
                  f"t_R = {t_r * 1e3:.2f} ms, final theta {math.degrees(cf[-1]):.2f} deg")
+
+
+@problem("D.5-planes")
+def d5_planes(path: str = "reference") -> Check:
+    """D.5: the D.3 problem with stops (circular cone 20 deg, k = 400 N m/rad, c = 2 N m s/rad,
+    ramp 5 deg; theta1 = 0.1 rad, thetadot1 = 12 rad/s) posed in the x-z plane (pitch), the y-z
+    plane (roll) and the x-y plane (chain along y, yaw): joint angles R and the in-plane mass
+    centre coordinates agree. RK4, h = 1 ms, 0.3 s. Error relative to max R and the travel."""
+    runs = {plane: _pitch_problem(path, plane, stops=True) for plane in ("xz", "yz", "xy")}
+    ref, u0, w0 = runs["xz"]
+    rmax = max(np.max(ref["joint1.R"]), np.max(ref["joint2.R"]))
+    travel = np.max(np.abs(u0 - u0[0])) + np.max(np.abs(w0 - w0[0]))
+    err, parts = 0.0, []
+    for plane in ("yz", "xy"):
+        res, u, w = runs[plane]
+        e_r = max(np.max(np.abs(res[f"joint{i}.R"] - ref[f"joint{i}.R"])) for i in (1, 2)) / rmax
+        e_x = (np.max(np.abs(u - u0)) + np.max(np.abs(w - w0))) / travel
+        err = max(err, e_r, e_x)
+        parts.append(f"{plane} {max(e_r, e_x):.1e}")
+    stop = np.max(np.abs(ref["joint1.M_stop"]))
+    engaged = np.mean(ref["joint1.M_stop"] != 0)
+    if stop == 0:
+        return Check(math.inf, 1e-6, "stops never engaged")
+    return Check(err, 1e-6, f"h = {D3['h']:g} s, {D3['duration']:g} s; {', '.join(parts)}; "
+                 f"stop engaged {engaged:.0%} of samples, peak {stop:.1f} N m")
 
 
 # ---------------------------------------------------------------------------------------------
