@@ -122,7 +122,7 @@ def select(only: tuple[str, ...] | list[str] | None = None) -> list[Problem]:
     return chosen
 
 
-def run_problem(p: Problem, path: str = "reference") -> Outcome:
+def run_problem(p: Problem, path: str = DEFAULT_PATH) -> Outcome:
     """Run one problem; an exception becomes a failed row that names it."""
     if path not in PATHS:
         raise ValueError(f"path = {path!r}: allowed values are {', '.join(PATHS)}")
@@ -203,10 +203,6 @@ def rest_head(sim: Simulation) -> None:
     dofs += list(range(int(m.jnt_dofadr[jnh]), int(m.jnt_dofadr[jnh]) + 3))
     others = [k for k in range(m.nv) if k not in dofs]
     d.qvel[dofs] = np.linalg.solve(jac[:, dofs], -jac[:, others] @ d.qvel[others])
-
-
-def _rel(err: float, scale: float) -> float:
-    return float(err) / float(scale) if scale > 0 else float(err)
 
 
 def _planar(euler_rows, rates_rows, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -910,7 +906,7 @@ for _row, (_law, _key, _joints) in POTENTIAL_LAWS.items():
 
 
 DAMPER_LAWS = {
-    # row name: (law, quantity, joints, ramped)
+    # row name: (law, the quantity its damper acts on, joints where it acts)
     "power-stop-bending-damper": ("stop_bending_damper", "R", ("joint1", "joint2", "nt", "nh")),
     "power-twist-stop-damper": ("twist_stop_damper", "psi", ("joint1", "joint2", "ht")),
     "power-elastic-bending-damper": ("elastic_bending_damper", "S",
