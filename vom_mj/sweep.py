@@ -1148,8 +1148,9 @@ def run_sweep(sweep: Sweep, out: Path, threads: int = 1, engine: str = "local",
 @click.argument("spec_file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--out", type=click.Path(dir_okay=False), default=None,
               help="Table to write (.csv, or .parquet with pyarrow); default out/sweeps/<name>.csv.")
-@click.option("--threads", type=click.IntRange(1, 256), default=os.cpu_count() or 1,
-              show_default=True, help="Rollout threads per process.")
+@click.option("--threads", type=click.IntRange(1, 256), default=None,
+              help="Rollout threads per process [default: local, the number of cores; "
+              "dask, 1 per worker].")
 @click.option("--engine", type=click.Choice(list(ENGINES)), default="local", show_default=True,
               help="local: this process; dask: a Dask cluster (a local one unless --scheduler).")
 @click.option("--workers", type=click.IntRange(1, 1024), default=2, show_default=True,
@@ -1168,7 +1169,8 @@ def sweep_command(spec_file, out, threads, engine, workers, scheduler, path) -> 
     options = {}
     if engine == "dask":
         options = {"workers": workers, "address": scheduler}
-        threads = 1 if threads == (os.cpu_count() or 1) else threads
+    if threads is None:
+        threads = 1 if engine == "dask" else (os.cpu_count() or 1)
     t0 = time.perf_counter()
     writer = run_sweep(sweep, out, threads=threads, engine=engine, path=path, **options)
     wall = time.perf_counter() - t0
