@@ -22,7 +22,7 @@ def energy_and_momentum(sim: Simulation) -> dict[str, object]:
     mv = np.zeros(m.nv)
     mujoco.mj_mulM(m, d, mv, d.qvel)
     kinetic = 0.5 * float(d.qvel @ mv)
-    g = -m.opt.gravity[2]
+    g = np.asarray(m.opt.gravity)
     jp = np.zeros((3, m.nv))
     jr = np.zeros((3, m.nv))
     p_tot = np.zeros(3)
@@ -44,7 +44,7 @@ def energy_and_momentum(sim: Simulation) -> dict[str, object]:
         h_tot += h
         p_abs += float(np.linalg.norm(p))
         h_abs += float(np.linalg.norm(h))
-        gravity += mass * g * r[2]
+        gravity -= mass * float(g @ r)  # V = -m g.r, any gravity direction
     return {
         "kinetic": kinetic,
         "gravity": gravity,
