@@ -32,10 +32,15 @@ class Posture:
 
     @classmethod
     def upright(cls, occ: Occupant) -> Posture:
-        """All elements and the head upright, neck straight at l_eq; legs seated if present."""
+        """All elements and the head upright, neck straight at l_eq; with legs, the thigh
+        pitched 60 deg forward and the lower leg vertical.
+
+        Not 90 deg: Bowman's twist (a relative yaw, 4.6.45) is undefined at 90 deg of relative
+        pitch, so a thigh exactly horizontal would put hip and knee on that singularity.
+        """
         euler = np.zeros((occ.n + 1, 3))
         if occ.n >= 4:
-            euler[3, 1] = np.pi / 2  # thigh forward
+            euler[3, 1] = np.radians(60.0)
         return cls(euler=euler, euler_rates=np.zeros((occ.n + 1, 3)),
                    neck=np.array([occ.neck.l_eq, 0.0, 0.0]))
 
