@@ -187,8 +187,8 @@ class Layout:
     head: int
 
     @classmethod
-    def of(cls, m: mujoco.MjModel) -> "Layout":
-        jid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)  # noqa: E731
+    def of(cls, m: mujoco.MjModel) -> Layout:
+        jid = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
         return cls(
             root_qpos={c: int(m.jnt_qposadr[jid(f"root_{c}")]) for c in ROOT_COORDS},
             root_dof={c: int(m.jnt_dofadr[jid(f"root_{c}")]) for c in ROOT_COORDS},

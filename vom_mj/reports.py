@@ -30,8 +30,7 @@ import numpy as np
 
 from . import comparison as cmp
 from . import kinematics as kin
-from . import laws
-from . import results
+from . import laws, results
 
 DEG = 180.0 / math.pi
 IN = 0.0254
@@ -103,7 +102,7 @@ class Record:
     ccols: dict = field(default_factory=dict)
 
     @classmethod
-    def of(cls, prep, traj, ctraj=None) -> "Record":
+    def of(cls, prep, traj, ctraj=None) -> Record:
         res = results.histories(prep.sim, traj, every=1)
         extra = head_kinematics(res["time"], continuous_euler(res["euler"][:, -1]),
                                 body_omega(prep.sim.m, traj, prep.sim.laws.layout.head))
@@ -239,7 +238,7 @@ def comparison_columns(rec: Record) -> dict[str, np.ndarray]:
 
 def _rows(time: np.ndarray, interval: float) -> np.ndarray:
     """Indices of the CSV rows: every `interval` seconds, and always the last step."""
-    step = max(1, int(round(interval / (time[1] - time[0])))) if len(time) > 1 else 1
+    step = max(1, round(interval / (time[1] - time[0]))) if len(time) > 1 else 1
     idx = np.arange(0, len(time), step)
     if idx[-1] != len(time) - 1:
         idx = np.append(idx, len(time) - 1)
@@ -620,7 +619,6 @@ def vom_sticks(sim, qpos: np.ndarray) -> list[np.ndarray]:
         bottom = geo.joint_lower[i] if i < occ.n - 1 else np.array([-el.offset, 0, el.length / 2])
         lines.append(np.array([world(b, top), world(b, bottom)]))
         lines.append(np.array([world(b, top), world(b, [0, 0, 0]), world(b, bottom)]))
-    s, _ = lay.neck(d)
     nh = world(lay.head, geo.nh)
     lines.append(np.array([world(lay.elements[0], geo.nt), nh]))
     lines.append(np.array([nh, world(lay.head, [0, 0, 0])]))

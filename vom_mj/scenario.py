@@ -33,6 +33,7 @@ Errors in a scenario name the file, the key and what is allowed (ScenarioError).
 from __future__ import annotations
 
 import copy
+import itertools
 import math
 import os
 import shutil
@@ -44,6 +45,7 @@ from pathlib import Path
 
 import click
 import numpy as np
+import pint
 
 from . import comparison as cmp
 from . import forcing as forcing_stage
@@ -100,7 +102,7 @@ def _number(where: str, value, unit: str) -> float:
         try:
             q = ureg.Quantity(value)
             out = float(q.to(unit).magnitude) if hasattr(q, "to") else float(q)
-        except Exception as exc:  # pint raises many kinds; the message says which value
+        except (pint.errors.PintError, ValueError, TypeError, AttributeError) as exc:
             raise ScenarioError(f"{where} = {value!r}: cannot read as {unit} ({exc})") from None
     if not math.isfinite(out):
         raise ScenarioError(f"{where} = {value!r}: a finite value is required")
@@ -248,7 +250,9 @@ def occupant_for(doc: dict, base: Path | None, where: str) -> params_stage.Occup
     try:
         return params_stage.occupant_from_dict(odoc, source=f"{where}: parameters")
     except ParameterError as exc:
-        raise ScenarioError(str(exc)) from None
+        text = str(exc)
+        raise ScenarioError(text if text.startswith(where) else f"{where}: parameters: {text}") \
+            from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -265,7 +269,7 @@ def _segments(rhs, breaks, horizon):
     edges = [0.0] + sorted(b for b in breaks if 0.0 < b < horizon) + [horizon]
     sols = []
     y0 = [0.0, 0.0]
-    for a, b in zip(edges[:-1], edges[1:]):
+    for a, b in itertools.pairwise(edges):
         s = solve_ivp(lambda t, y: [y[1], rhs(t, y[0], y[1])], (a, b), y0, method="DOP853",
                       rtol=1e-12, atol=1e-14, dense_output=True)
         if not s.success:
@@ -321,7 +325,7 @@ class Drive:
     notes: dict = field(default_factory=dict)
 
 
-def _comparison_posture(coords: dict, neck=np.zeros(3), neck_rates=np.zeros(3)):
+def _comparison_posture(coords: dict, neck=None, neck_rates=None):
     """Comparison torso on its forcing at t = 0; head relative angles given."""
     torso = np.zeros(6)
     rates = np.zeros(6)
@@ -329,7 +333,9 @@ def _comparison_posture(coords: dict, neck=np.zeros(3), neck_rates=np.zeros(3)):
         if name in coords:
             q, qd, _ = forcing_stage.as_prescription(coords[name], name, "comparison")(0.0)
             torso[k], rates[k] = q, qd
-    return cmp.ComparisonPosture(torso, rates, np.asarray(neck, float), np.asarray(neck_rates, float))
+    neck = np.zeros(3) if neck is None else np.asarray(neck, float)
+    neck_rates = np.zeros(3) if neck_rates is None else np.asarray(neck_rates, float)
+    return cmp.ComparisonPosture(torso, rates, neck, neck_rates)
 
 
 def _centre(occ, posture, element: int) -> np.ndarray:
@@ -599,7 +605,7 @@ def excite_car_yaw(scn, table: dict, posture) -> Drive:
                             "yaw_acceleration (opposite sign)")
     w = _positive(f"{where}.belt_frequency", table.get("belt_frequency", "12 rad/s"), "rad/s")
     zeta = _fraction(f"{where}.belt_damping", table.get("belt_damping", 1.0), 0.0, 10.0)
-    psi_c, rate_c, acc_c, t_max = car_yaw(acc1, t_r, acc2)
+    psi_c, rate_c, _, t_max = car_yaw(acc1, t_r, acc2)
     horizon = scn.duration + 0.05
     yq, yqd, yqa = _segments(lambda t, y, yd: w * w * (float(psi_c(t)) - y)
                              + 2 * zeta * w * (float(rate_c(t)) - yd), [t_r, t_max], horizon)
@@ -860,7 +866,7 @@ def run(scn: Scenario, out: Path | str, video: bool | None = None, progress: boo
 
 
 @click.command("run")
-@click.argument("scenario")
+@click.argument("scenario", required=False)
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Change a scenario key or an occupant parameter, e.g. duration=0.1 or "
                    'neck.nt.muscle_bending.level="16 ft*lbf". Repeatable.')
@@ -870,7 +876,9 @@ def run(scn: Scenario, out: Path | str, video: bool | None = None, progress: boo
 @click.option("--list", "list_only", is_flag=True, help="List the built-in scenarios and exit.")
 def run_command(scenario, sets, out, no_video, list_only) -> None:
     """Run a crash SCENARIO (a built-in name or a scenario file) and write its results."""
-    if list_only:
+    if list_only or not scenario:
+        if not list_only:
+            raise click.UsageError("give a SCENARIO: a built-in name (vom run --list) or a file")
         for name in builtin_names():
             s = load(name)
             click.echo(f"{name:24s} {s.title}")

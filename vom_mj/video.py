@@ -66,7 +66,7 @@ def backend(timeout: float = 90.0) -> tuple[str | None, str]:
     for name in order:
         try:
             proc = subprocess.run([sys.executable, "-c", _PROBE], env=_env(name), timeout=timeout,
-                                  capture_output=True, text=True)
+                                  capture_output=True, text=True, check=False)
             if proc.returncode == 0 and "ok" in proc.stdout:
                 note = f"rendered with MUJOCO_GL={name}"
                 if failures:
@@ -99,7 +99,7 @@ def write(rec, path: Path, progress: bool = True, fps: int = 30, frame_dt: float
                                  forces="reference")
         (job / "vom.xml").write_text(xml)
         time = rec.traj.time
-        step = max(1, int(round(frame_dt / (time[1] - time[0]))))
+        step = max(1, round(frame_dt / (time[1] - time[0])))
         idx = np.arange(0, len(time), step)
         arrays = {"time": time[idx], "vom": rec.traj.qpos[idx]}
         panels = [{"xml": "vom.xml", "qpos": "vom", "track": f"element{element}", "label": "VOM"}]
@@ -119,7 +119,7 @@ def write(rec, path: Path, progress: bool = True, fps: int = 30, frame_dt: float
         (job / "settings.json").write_text(json.dumps(settings))
         try:
             proc = subprocess.run([sys.executable, "-m", "vom_mj.video", str(job)],
-                                  env=_env(name), timeout=900,
+                                  env=_env(name), timeout=900, check=False,
                                   stderr=None if progress else subprocess.DEVNULL)
         except subprocess.TimeoutExpired:
             return "video skipped: rendering took longer than 900 s"
