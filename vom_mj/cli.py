@@ -49,22 +49,16 @@ def model_command(n, legs, root, root_joint, params_file, forces, out) -> None:
 @main.command("demo")
 @click.option("--out", type=click.Path(file_okay=False), default="out/demo", show_default=True)
 def demo_command(out) -> None:
-    """Run the default job on built-in defaults (free motion of the default occupant, 0.2 s)."""
-    import numpy as np
+    """Run the default job: the thesis's §10.2 side impact (built-in scenario `side`) with its
+    plots, summary and video, VOM beside the comparison model (same as `vom run side`)."""
+    from . import scenario
 
-    from . import params, results, simulate, state
-
-    occ = params.default_occupant()
-    posture = state.Posture.upright(occ)
-    posture.euler[0, 1] = np.radians(-20.0)  # chest pitched forward, released under gravity
-    sim = simulate.Simulation(occ, posture)
-    res = results.histories(sim, sim.run(0.2), every=10)
-    Path(out).mkdir(parents=True, exist_ok=True)
-    path = Path(out) / "head.csv"
-    rows = np.column_stack([res["time"], np.degrees(res["euler"][:, -1]), res["length.l"]])
-    np.savetxt(path, rows, delimiter=",", header="t_s,head_yaw_deg,head_pitch_deg,"
-               "head_roll_deg,neck_length_m", comments="")
-    click.echo(f"free-motion demo written to {path}")
+    result = scenario.run(scenario.load("side"), Path(out),
+                          echo=lambda text: click.echo(text, err=True))
+    click.echo(f"side-impact demo (thesis §10.2): {len(result.files)} files written to "
+               f"{result.out}/ in {result.wall_s:.1f} s (summary.json, timeseries.csv, "
+               "*.png, animation.mp4)")
+    click.echo(f"  {result.video_note}")
 
 
 # Subcommands owned by other stage modules: (module, attribute).
