@@ -484,7 +484,7 @@ class FreeRelease:
         occ.nt.muscle_bending.level = lv * self.MAX_LEVELS["nt"]
         occ.nh.muscle_bending.level = lv * self.MAX_LEVELS["nh"]
         occ.ht.muscle_twist.level = lv * self.MAX_LEVELS["ht"]
-        return occ.validate()
+        return occ  # model.build_spec validates it
 
     def posture(self, occ, v: dict):
         from .state import Posture
@@ -812,8 +812,10 @@ def _bowman_euler(quat: np.ndarray) -> np.ndarray:
     reference body's frame: the rotation C R C read as intrinsic z-y-x (kinematics.relative_euler)."""
     from scipy.spatial.transform import Rotation
 
-    flip = Rotation.from_quat([1.0, 0.0, 0.0, 0.0])  # C = diag(1, -1, -1): pi about x
-    return (flip * Rotation.from_quat(quat[:, [1, 2, 3, 0]]) * flip).as_euler("ZYX")
+    # C = diag(1, -1, -1) is a half turn about x: C R C turns R's axis (x, y, z) into
+    # (x, -y, -z), so its quaternion is (w, x, -y, -z) (scipy wants the scalar last).
+    w, x, y, z = quat.T
+    return Rotation.from_quat(np.column_stack([x, -y, -z, w])).as_euler("ZYX")
 
 
 def _peak(time: np.ndarray, values: np.ndarray) -> tuple[float, float]:
