@@ -1,11 +1,12 @@
 """Benchmark (not a test): the cost of one crash on each path, sweep throughput, memory.
 
-    .venv/bin/python scripts/bench.py [--repeats 5] [--cases 1000] [--quick]
+    .venv/bin/python scripts/bench.py [--repeats 5] [--cases 1000] [--quick] [--simulation-run]
 
 Prints medians of `repeats` runs (each figure says what ran):
 1. one 200 ms side-impact run (scenario `side`, its own step size) in this process with the
-   Python reference laws and with the engine plugin (both through Simulation.run, forced
-   motion through vom_mj.forcing's mjcb_control), their ratio and steps per second;
+   Python reference laws and with the engine plugin, as the sweep runs it (mujoco.rollout,
+   forced motion through vom_mj.forcing's mjcb_control reading a table at the stage times),
+   their ratio and steps per second; the same for a 200 ms crash without forced motion;
 2. the same 200 ms crash free of forced motion (built-in sweep scenario `free`, same step),
    plugin laws only, rolled out natively (mujoco.rollout): wall time per crash;
 3. sweep throughput (crashes per second) of 200 ms `free` crashes with 1 and 2 threads,
@@ -20,6 +21,7 @@ is printed at the start and the end.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import resource
 import statistics
@@ -80,6 +82,18 @@ def one_run(path: str):
         sim.run(scn.duration)
 
     return scn, sim, run
+
+
+def rollout_case(setup: sw.CaseSetup):
+    """A callable that rolls the case out once on this thread (its hooks installed)."""
+    roller = mujoco.rollout.Rollout(nthread=0)
+    data = mujoco.MjData(setup.model)
+
+    def run():
+        with setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext():
+            roller.rollout(setup.model, data, setup.state[None], nstep=setup.nstep)
+
+    return run
 
 
 def free_run(path: str):
@@ -147,6 +161,8 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--cases", type=int, default=1000)
     ap.add_argument("--quick", action="store_true", help="fewer sweep cases (a smoke run)")
+    ap.add_argument("--simulation-run", action="store_true",
+                    help="also time side runs through Simulation.run (slow: analytic forcing)")
     args = ap.parse_args()
     r = max(args.repeats, 1)
     print(f"command: {' '.join([Path(sys.executable).name] + sys.argv)}")
@@ -154,26 +170,35 @@ def main() -> int:
           f"MuJoCo {mujoco.__version__}; medians of {r} repeats")
 
     # 1. One side run per path, in this process.
-    scn, _, run_p = one_run("plugin")
+    scn = scenario_lib.load("side", [f"duration={DURATION}", "comparison=false", "video=false"])
+    prep = scenario_lib.prepare(scn)
     steps = round(scn.duration / scn.timestep)
+    t = {}
     rss_before = rss_mb()
-    run_p()  # warm
+    for path in ("reference", "plugin"):
+        t[path] = median_time(rollout_case(
+            sw.setup_from_simulation(prep.sim, prep.forcing, steps, path)), r)[0]
     rss_one = rss_mb()
-    t_plugin, _ = median_time(run_p, r)
-    _, _, run_r = one_run("reference")
-    t_ref, _ = median_time(run_r, r)
-    print(f"\n1. side, {scn.duration * 1e3:.0f} ms at h = {scn.timestep * 1e3:g} ms ({steps} RK4 "
-          f"steps), Simulation.run, forcing by the Python mjcb_control:")
-    print(f"   Python reference: {t_ref * 1e3:9.1f} ms  ({steps / t_ref:8.0f} steps/s)")
-    print(f"   engine plugin:    {t_plugin * 1e3:9.1f} ms  ({steps / t_plugin:8.0f} steps/s)")
-    print(f"   ratio reference/plugin: {t_ref / t_plugin:.1f}x   (floor >= 5x)")
-    print(f"   RSS of the process around one plugin run: {rss_before:.0f} -> {rss_one:.0f} MB")
-    t_fr, _ = median_time(free_run("reference"), r)
-    t_fp, _ = median_time(free_run("plugin"), r)
-    print("   the same 200 ms without forced motion (scenario free), Simulation.run:")
-    print(f"   Python reference: {t_fr * 1e3:9.1f} ms  ({steps / t_fr:8.0f} steps/s)")
-    print(f"   engine plugin:    {t_fp * 1e3:9.1f} ms  ({steps / t_fp:8.0f} steps/s)")
-    print(f"   ratio reference/plugin: {t_fr / t_fp:.1f}x")
+    print(f"\n1. side, {scn.duration * 1e3:.0f} ms at h = {scn.timestep * 1e3:g} ms (the scenario's "
+          f"step; {steps} RK4 steps), mujoco.rollout on one thread, forced motion through "
+          "vom_mj.forcing's mjcb_control reading a stage-time table:")
+    for path, label in (("reference", "Python reference"), ("plugin", "engine plugin")):
+        print(f"   {label:17s} {t[path] * 1e3:9.1f} ms  ({steps / t[path]:8.0f} steps/s)")
+    print(f"   ratio reference/plugin: {t['reference'] / t['plugin']:.1f}x   (floor >= 5x)")
+    print(f"   RSS of the process: {rss_before:.0f} MB before, {rss_one:.0f} MB after these runs")
+    free1 = sweep_of("free", 1)
+    tf = {path: median_time(rollout_case(sw.scenario_object("free").setup(
+        free1.settings(0), path=path)), r)[0] for path in ("reference", "plugin")}
+    print("   the same 200 ms crash without forced motion (scenario free):")
+    for path, label in (("reference", "Python reference"), ("plugin", "engine plugin")):
+        print(f"   {label:17s} {tf[path] * 1e3:9.1f} ms  ({steps / tf[path]:8.0f} steps/s)")
+    print(f"   ratio reference/plugin: {tf['reference'] / tf['plugin']:.1f}x")
+    if args.simulation_run:
+        _, _, run_p = one_run("plugin")
+        _, _, run_r = one_run("reference")
+        tp, tr = median_time(run_p, r)[0], median_time(run_r, r)[0]
+        print(f"   side through Simulation.run (vom run's path, analytic forcing): reference "
+              f"{tr * 1e3:.0f} ms, plugin {tp * 1e3:.0f} ms, ratio {tr / tp:.1f}x")
 
     # 2. The same length of crash without forced motion, native rollout.
     free = sweep_of("free", 1)
