@@ -602,7 +602,10 @@ class LibraryScenario:
     Forced motion runs through vom_mj.forcing's Python mjcb_control at every RK4 stage, so
     forced cases take turns on the GIL (see run_case); the laws run in the plugin."""
 
-    hooked = True  # every library scenario has an excitation: forced motion (mjcb_control)
+    def hooked(self, path: str) -> bool:
+        """Every library scenario is forced: natively on the plugin path when the plugin has
+        vom.forcing, else through the Python mjcb_control (a process-global hook)."""
+        return path != "plugin" or not native_forcing()
 
     def __init__(self, name: str):
         self.lib = _library()
@@ -659,6 +662,13 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
     spec = model_stage.build_spec(occ, forces="plugin" if path == "plugin" else "reference",
                                   refs=refs if path == "plugin" else None, **options)
     add_summary_sensors(spec)
+    native = forcing is not None and path == "plugin" and native_forcing()
+    if native:
+        # vom.forcing after the occupant's actuator plugin; tables cover the nstep + 1 steps.
+        from .plugin import add_forcing
+
+        add_forcing(spec, forcing, horizon=(steps + 1) * options["timestep"],
+                    timestep=options["timestep"], model=sim.m)
     m = spec.compile()
     d = mujoco.MjData(m)
     if (m.nq, m.nv) != (sim.m.nq, sim.m.nv):
@@ -669,7 +679,7 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
     hooks = []
     if path == "reference":
         hooks.append(laws.install)
-    if forcing is not None:
+    if forcing is not None and not native:
         holder = _Holder(m, d)
         table = tabulated(forcing, float(m.opt.timestep), steps + 1)
         hooks.append(lambda: table.install(holder))
@@ -684,6 +694,15 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
     return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
                      muscles=[name for name, _ in muscle_elements(occ)],
                      callbacks=callbacks if hooks else None, laws=laws, path=path)
+
+
+def native_forcing() -> bool:
+    """Whether the engine plugin library has the C forced motion (vom.forcing)."""
+    try:
+        from .plugin import add_forcing  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 def tabulated(forcing, h: float, nstep: int):
@@ -977,7 +996,8 @@ def run_chunk(sweep: Sweep, indices: Sequence[int], threads: int = 1,
     # Python hooks (mjcb_*) are process-global: while one case has them installed, every
     # other MuJoCo call in the process would run them too, so such sweeps run one case at a
     # time.
-    hooked = path == "reference" or getattr(scenario_object(sweep.scenario), "hooked", False)
+    adapter = scenario_object(sweep.scenario)
+    hooked = path == "reference" or (hasattr(adapter, "hooked") and adapter.hooked(path))
     with _capture_warnings():
         if hooked or (threads <= 1 and pool is None):
             return [run_case(sweep, i, path) for i in indices]
