@@ -43,7 +43,7 @@ from . import kinematics as kin
 from . import laws
 from .model import IN
 from .params import Occupant, ureg
-from .simulate import Simulation
+from .simulate import SimulationDiverged, Trajectory
 
 ROOT_COORDS = ("x", "y", "z", "yaw", "pitch", "roll")
 NECK_AXES = ("yaw", "pitch", "roll")
@@ -277,8 +277,10 @@ class ComparisonPosture:
     neck_rates: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
-class ComparisonSimulation(Simulation):
-    """Comparison model with the same run/record loop as VOM (`Simulation.run`)."""
+class ComparisonSimulation:
+    """The comparison model, its laws, data and (optional) forcing, with the same recorded RK4
+    loop as VOM's simulate.Simulation (kept separate: the comparison model has no plugin path
+    and no native forcing)."""
 
     def __init__(self, p: ComparisonParams, posture: ComparisonPosture | None = None,
                  timestep: float = 1e-4, forcing=None):
@@ -291,6 +293,43 @@ class ComparisonSimulation(Simulation):
         self.posture = posture or ComparisonPosture()
         self.apply(self.posture)
         self.laws.set_references(self.d)
+
+    @contextlib.contextmanager
+    def installed(self):
+        """Laws (mjcb_passive) and forcing (mjcb_control) hooked in for the block."""
+        with contextlib.ExitStack() as stack:
+            stack.enter_context(self.laws.install())
+            if self.forcing is not None:
+                stack.enter_context(self.forcing.install(self))
+            yield
+
+    def run(self, duration: float, progress=None) -> Trajectory:
+        """Integrate for `duration` s from the current state; record every step."""
+        if not duration > 0:
+            raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
+        m, d = self.m, self.d
+        steps = round(duration / m.opt.timestep)
+        t = np.empty(steps + 1)
+        qpos = np.empty((steps + 1, m.nq))
+        qvel = np.empty((steps + 1, m.nv))
+        act = np.empty((steps + 1, m.na))
+        with self.installed():
+            mujoco.mj_forward(m, d)
+            t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
+            for k in range(1, steps + 1):
+                mujoco.mj_step(m, d)
+                if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.all(
+                        np.isfinite(d.qvel)):
+                    raise SimulationDiverged(float(t[k - 1]), "non-finite acceleration or state "
+                                             "(comparison model)")
+                t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
+                if progress is not None:
+                    progress(1)
+        return Trajectory(t, qpos, qvel, act)
+
+    def set_state(self, qpos, qvel, act, time=0.0) -> None:
+        self.d.qpos[:], self.d.qvel[:], self.d.act[:] = qpos, qvel, act
+        self.d.time = time
 
     def apply(self, posture: ComparisonPosture) -> None:
         """Write a posture into qpos/qvel (generalized coordinates are Bowman's here)."""
