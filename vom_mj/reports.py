@@ -591,15 +591,16 @@ def plot_head_kinematics(rec, out: Path) -> list[str]:
 def _plane(camera: str) -> tuple[int, int, str, str]:
     """Bowman axes shown by the stick figure: (horizontal, vertical(-z up), labels)."""
     if camera == "front":
-        return 1, 2, "y (right)", "front view"
+        return 1, 2, "y (right)", "view from behind"
     if camera in ("top", "oblique"):
         return 0, 1, "x (forward)", "top view (y right)"
     return 0, 2, "x (forward)", "side view"
 
 
-def vom_sticks(sim, qpos: np.ndarray) -> list[np.ndarray]:
+def vom_sticks(sim, qpos: np.ndarray, plane: int = 1) -> list[np.ndarray]:
     """Polylines (Bowman inertial points, m) of the VOM occupant at one qpos: the torso
-    spine through the joint points, lines to the mass centres, neck, head outline."""
+    spine through the joint points, lines to the mass centres, neck, head outline (the head
+    ellipse in its body plane normal to Bowman axis `plane`: 1 side view, 0 front, 2 top)."""
     from .model import geometry
 
     m, occ = sim.m, sim.occ
@@ -622,18 +623,26 @@ def vom_sticks(sim, qpos: np.ndarray) -> list[np.ndarray]:
     nh = world(lay.head, geo.nh)
     lines.append(np.array([world(lay.elements[0], geo.nt), nh]))
     lines.append(np.array([nh, world(lay.head, [0, 0, 0])]))
-    lines.append(_ellipse(lambda p: world(lay.head, p)))
+    lines.append(_ellipse(lambda p: world(lay.head, p), plane))
     return lines
 
 
-def _ellipse(to_world, a=4.25 * IN, c=6.0 * IN, b=3.0 * IN):
-    u = np.linspace(0, 2 * math.pi, 41)
-    side = np.array([to_world([a * math.cos(x), 0.0, c * math.sin(x)]) for x in u])
-    front = np.array([to_world([0.0, b * math.cos(x), c * math.sin(x)]) for x in u])
-    return np.vstack([side, [np.nan] * 3, front])
+HEAD_SEMI_AXES = (4.25 * IN, 3.0 * IN, 6.0 * IN)  # the §8.1.1 ellipsoid (i, j, k)
 
 
-def comparison_sticks(csim, qpos: np.ndarray) -> list[np.ndarray]:
+def _ellipse(to_world, plane: int = 1):
+    """Outline of the head ellipsoid's section normal to body axis `plane` (0 i, 1 j, 2 k)."""
+    axes = [k for k in range(3) if k != plane]
+    out = []
+    for u in np.linspace(0, 2 * math.pi, 41):
+        p = np.zeros(3)
+        p[axes[0]] = HEAD_SEMI_AXES[axes[0]] * math.cos(u)
+        p[axes[1]] = HEAD_SEMI_AXES[axes[1]] * math.sin(u)
+        out.append(to_world(p))
+    return np.array(out)
+
+
+def comparison_sticks(csim, qpos: np.ndarray, plane: int = 1) -> list[np.ndarray]:
     m, p = csim.m, csim.p
     d = mujoco.MjData(m)
     d.qpos[:] = qpos
@@ -644,10 +653,10 @@ def comparison_sticks(csim, qpos: np.ndarray) -> list[np.ndarray]:
         return kin.C @ (d.xpos[body] + d.xmat[body].reshape(3, 3) @ (kin.C @ np.asarray(q)))
 
     pivot = world(lay.torso, [0, 0, -p.neck_height])
-    hip = world(lay.torso, [0, 0, p.neck_height])
-    return [np.array([hip, world(lay.torso, [0, 0, 0]), pivot]),
+    bottom = world(lay.torso, [0, 0, p.neck_height])
+    return [np.array([bottom, world(lay.torso, [0, 0, 0]), pivot]),
             np.array([pivot, world(lay.head, [0, 0, 0])]),
-            _ellipse(lambda q: world(lay.head, q))]
+            _ellipse(lambda q: world(lay.head, q), plane)]
 
 
 def plot_sticks(rec, out: Path, frames: int = 11) -> list[str]:
@@ -656,30 +665,41 @@ def plot_sticks(rec, out: Path, frames: int = 11) -> list[str]:
     vehicle removed, rotations kept)."""
     plt = _plt()
     h, v, hlabel, view = _plane(rec.scenario.camera)
+    normal = 3 - h - v
     idx = np.linspace(0, len(rec.traj.time) - 1, frames).round().astype(int)
-    rows = [("VOM", rec.sim, rec.traj, vom_sticks, rec.drive.element)]
+    rows = [("VOM", rec.sim, rec.traj, vom_sticks, rec.drive.element, "C0")]
     if rec.cres:
-        rows.append(("comparison", rec.csim, rec.ctraj, comparison_sticks, 1))
-    fig, axes = plt.subplots(len(rows), 1, figsize=(1.25 * frames + 1, 3.2 * len(rows)),
-                             squeeze=False)
-    spacing = 0.45
-    for ax, (label, sim, traj, sticks, element) in zip(axes[:, 0], rows):
+        rows.append(("comparison", rec.csim, rec.ctraj, comparison_sticks, 1, "C1"))
+    drawn = []
+    for label, sim, traj, sticks, element, color in rows:
         body = mujoco.mj_name2id(sim.m, mujoco.mjtObj.mjOBJ_BODY, f"element{element}")
         d = mujoco.MjData(sim.m)
-        for n, k in enumerate(idx):
+        frames_pts = []
+        for k in idx:
             d.qpos[:] = traj.qpos[k]
             mujoco.mj_kinematics(sim.m, d)
             ref = kin.C @ d.xpos[body]
-            for line in sticks(sim, traj.qpos[k]):
-                pts = line - ref
-                ax.plot(pts[:, h] + n * spacing, -pts[:, v] if v == 2 else pts[:, v], "-",
-                        color="C0" if label == "VOM" else "C1", lw=1.0)
-            ax.text(n * spacing, -0.55 if v == 2 else -0.35, f"{traj.time[k] * 1e3:.0f} ms",
-                    ha="center", fontsize=7)
+            frames_pts.append([line - ref for line in sticks(sim, traj.qpos[k], normal)])
+        drawn.append((label, traj, frames_pts, color))
+    width = max(np.ptp(np.concatenate([ln[:, h] for ln in f])) for _, _, fp, _ in drawn
+                for f in fp)
+    spacing = width + 0.1
+    up = (lambda p: -p) if v == 2 else (lambda p: p)  # z is down in Bowman's frame
+    fig, axes = plt.subplots(len(drawn), 1, figsize=(min(2 + spacing * frames * 3.2, 22),
+                                                      3.4 * len(drawn)), squeeze=False)
+    for ax, (label, traj, frames_pts, color) in zip(axes[:, 0], drawn):
+        top = max(up(ln[:, v]).max() for f in frames_pts for ln in f)
+        for n, lines in enumerate(frames_pts):
+            x0 = n * spacing - np.mean([ln[:, h].mean() for ln in lines])
+            for ln in lines:
+                ax.plot(ln[:, h] + x0, up(ln[:, v]), "-", color=color, lw=1.0)
+            ax.text(n * spacing, top + 0.05, f"{traj.time[idx[n]] * 1e3:.0f} ms", ha="center",
+                    fontsize=7)
         ax.set_aspect("equal")
+        ax.set_ylim(top=top + 0.15)
         ax.set_title(f"{label}: {view}, frames every "
                      f"{(traj.time[idx[1]] - traj.time[idx[0]]) * 1e3:.0f} ms", fontsize=9)
-        ax.set_xlabel(f"{hlabel}, shifted per frame (m)")
+        ax.set_xlabel(f"{hlabel}; frames placed side by side (m)")
         ax.set_ylabel("up (m)" if v == 2 else "y right (m)")
         ax.grid(alpha=0.2)
     fig.suptitle(_title(rec, "Stick-figure time history (positions relative to the forced "
