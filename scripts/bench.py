@@ -9,8 +9,9 @@ Prints medians of `repeats` runs (each figure says what ran):
    their ratio and steps per second; the same for a 200 ms crash without forced motion;
 2. the same 200 ms crash free of forced motion (built-in sweep scenario `free`, same step),
    plugin laws only, rolled out natively (mujoco.rollout): wall time per crash;
-3. sweep throughput (crashes per second) of 200 ms `free` crashes with 1 and 2 threads,
-   and of `side` crashes (forced, so one case at a time through the Python forcing hook);
+3. sweep throughput (crashes per second) of 200 ms `free` and `side` crashes with 1 and 2
+   threads (side: forced natively by vom.forcing where the plugin has it, else through the
+   Python hook one case at a time);
 4. peak memory (RSS) of one run, and RSS after 100 and after `cases` cases of one sweep
    (the sweep streams rows to disk: memory must not grow with the number of cases).
 The floors of issue 4 on a 2-core machine: plugin >= 5x reference; one 200 ms crash <= 50 ms;
@@ -179,9 +180,11 @@ def main() -> int:
         t[path] = median_time(rollout_case(
             sw.setup_from_simulation(prep.sim, prep.forcing, steps, path)), r)[0]
     rss_one = rss_mb()
+    how = ("the engine plugin vom.forcing (C) on the plugin path, vom_mj.forcing's mjcb_control "
+           "(a stage-time table) on the reference path" if sw.native_forcing() else
+           "vom_mj.forcing's mjcb_control reading a stage-time table")
     print(f"\n1. side, {scn.duration * 1e3:.0f} ms at h = {scn.timestep * 1e3:g} ms (the scenario's "
-          f"step; {steps} RK4 steps), mujoco.rollout on one thread, forced motion through "
-          "vom_mj.forcing's mjcb_control reading a stage-time table:")
+          f"step; {steps} RK4 steps), mujoco.rollout on one thread, forced motion through {how}:")
     for path, label in (("reference", "Python reference"), ("plugin", "engine plugin")):
         print(f"   {label:17s} {t[path] * 1e3:9.1f} ms  ({steps / t[path]:8.0f} steps/s)")
     print(f"   ratio reference/plugin: {t['reference'] / t['plugin']:.1f}x   (floor >= 5x)")
@@ -224,10 +227,13 @@ def main() -> int:
         print(f"   free, {threads} thread{'s' if threads > 1 else ' '}: {rate:6.1f} crashes/s  "
               f"(runs: {', '.join(f'{x:.1f}' for x in rates)})"
               + ("   (floor >= 40 on 2 threads)" if threads == 2 else ""))
-    side_n = 4 if args.quick else 10
-    rate, rates = throughput(sweep_of("side", side_n), 2, max(1, min(r, 3)))
-    print(f"   side ({side_n} cases, forced through the Python hook, one case at a time): "
-          f"{rate:.2f} crashes/s")
+    side_n = 10 if args.quick else 40
+    forced = "native" if sw.native_forcing() else "by the Python hook, one case at a time"
+    for threads in (1, 2):
+        rate, rates = throughput(sweep_of("side", side_n), threads, r)
+        plural = "s" if threads > 1 else " "
+        print(f"   side ({side_n} cases, forcing {forced}), {threads} thread{plural}: "
+              f"{rate:6.1f} crashes/s  (runs: {', '.join(f'{x:.1f}' for x in rates)})")
 
     # 4. Memory of a long sweep.
     cases = 200 if args.quick else args.cases

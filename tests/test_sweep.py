@@ -418,3 +418,22 @@ def test_scenario_library_keys_are_checked_before_any_case():
                             "parameters": {key: {"values": [1.0, 2.0], "unit": "mph"}}})
         assert info.value.key == f"parameters.{key}"
         assert words in str(info.value)
+
+
+def test_native_forcing_matches_the_python_forcing_hook(monkeypatch):
+    lib = pytest.importorskip("vom_mj.scenario")
+    if not (_plugin_available() and sw.native_forcing()) or "side" not in lib.builtin_names():
+        pytest.skip("no native forcing (vom.forcing) or no side scenario")
+    s = sw.parse_sweep({"scenario": "side", "set": {"duration": 0.02},
+                        "parameters": {"excitation.delta_v": {"values": [23.0], "unit": "mph"}}})
+    assert not sw.scenario_object("side").hooked("plugin")
+    native = sw.run_chunk(s, [0], path="plugin")[0]
+    monkeypatch.setattr(sw, "native_forcing", lambda: False)
+    assert sw.scenario_object("side").hooked("plugin")
+    hook = sw.run_chunk(s, [0], path="plugin")[0]
+    assert native["status"] == hook["status"] == "ok"
+    assert native.keys() == hook.keys()
+    assert hook["head_alpha_peak"] > 1.0  # the forcing moves the head: not a trivial check
+    for key, value in hook.items():
+        if isinstance(value, float):
+            assert native[key] == pytest.approx(value, rel=1e-10, abs=1e-12), key
