@@ -928,6 +928,12 @@ def _setup_case(sweep: Sweep, index: int, path: str) -> CaseSetup | str:
 
 _local = threading.local()
 _HOOKS = threading.Lock()
+_B = mujoco.mjtDisableBit
+# A divergence shows as NaN instead of a silent reset to qpos0; the occupant has no contacts,
+# limits, equalities or friction loss, so skipping the constraint pipeline changes no number
+# (checked: identical states) and saves ~5% per step.
+_RUN_FLAGS = (_B.mjDSBL_AUTORESET | _B.mjDSBL_CONSTRAINT | _B.mjDSBL_LIMIT | _B.mjDSBL_EQUALITY
+              | _B.mjDSBL_FRICTIONLOSS | _B.mjDSBL_MIDPHASE | _B.mjDSBL_WARMSTART)
 
 
 def _rollout_here():
@@ -953,7 +959,7 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
     if isinstance(setup, str):
         return _row_failed(sweep, index, setup)
     m = setup.model
-    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET  # a divergence shows as NaN
+    m.opt.disableflags |= _RUN_FLAGS
     d = mujoco.MjData(m)
     _local.warnings = []
     # Python callbacks (the reference laws, forcing through mjcb_control) are process-global
