@@ -758,8 +758,6 @@ class Prepared:
 
 def prepare(scn: Scenario) -> Prepared:
     """Initial conditions, excitation and both simulations; ScenarioError on bad input."""
-    from .simulate import Simulation  # noqa: F401  (Forcing.simulation builds it)
-
     where = scn.where
     spec = scn.doc.get("initial", {})
     try:
