@@ -1,4 +1,5 @@
-"""Build hook: compile the engine plugin plugins/vom_joints.c into vom_mj/libvom_joints.so.
+"""Build hook: compile the engine plugins in plugins/ (vom.occupant, vom_joints.c; vom.forcing,
+vom_forcing.c) into one library, vom_mj/libvom_joints.so.
 
 pyproject.toml holds the metadata; this file only adds the plugin to the build. The library is
 plain C linked against the MuJoCo shared library of the `mujoco` wheel (a build requirement, the
@@ -17,6 +18,8 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 LIBRARY = "libvom_joints.so"
+# One library, two plugins (each file registers its own in its mjPLUGIN_LIB_INIT).
+SOURCES = ["plugins/vom_joints.c", "plugins/vom_forcing.c"]
 
 
 def mujoco_dir() -> Path:
@@ -67,9 +70,9 @@ setup(
     ext_modules=[
         Extension(
             "vom_mj.libvom_joints",
-            sources=["plugins/vom_joints.c"],
+            sources=SOURCES,
             extra_compile_args=["-std=c99", "-O2", "-fexceptions", "-Wall", "-Wextra"],
-            depends=["plugins/vom_joints.c"],
+            depends=SOURCES,
         )
     ],
     cmdclass={"build_ext": BuildPlugin},

@@ -382,6 +382,32 @@ class Forcing:
         cols = [p.sample(t) for p in self.prescriptions.values()]
         return tuple(np.column_stack([c[k] for c in cols]) for k in range(3))
 
+    def native_tables(self, horizon: float, timestep: float) -> list[tuple[np.ndarray, ...]]:
+        """What the C forcing carries (vom.forcing; vom_mj.plugin.add_forcing): per forced
+        coordinate, in the order of `names`, a table (t, q, qdot, qacc) in SI covering
+        [0, horizon] s. A Constant is one row (constant for all t); a Table keeps its own
+        knots (the C code interpolates as Table.__call__ does); any other prescription (Function,
+        SplineTable) is sampled at t = k h/2, k = 0..K with K h/2 >= horizon: the stage times
+        of RK4 steps of h from t = 0, so the C forcing equals it at every stage to round-off.
+        ForcingError if a table does not cover [0, horizon]."""
+        h = float(timestep)
+        if not (math.isfinite(h) and h > 0):
+            raise ForcingError(f"{self.where}: timestep = {timestep!r}: allowed range is > 0 s")
+        if not (math.isfinite(horizon) and horizon >= 0):
+            raise ForcingError(f"{self.where}: horizon = {horizon!r}: allowed range is >= 0 s")
+        count = max(1, math.ceil(2.0 * horizon / h - 1e-6))
+        grid = np.arange(count + 1) * (h / 2)
+        out = []
+        for p in self.prescriptions.values():
+            if isinstance(p, Constant):
+                out.append((np.zeros(1), np.array([p.value]), np.zeros(1), np.zeros(1)))
+            elif isinstance(p, Table):
+                p._check_range(np.array([0.0, float(horizon)]), p.where)
+                out.append((p.t, p.q, p.qdot, p.qacc))
+            else:
+                out.append((grid, *(np.asarray(c, dtype=float) for c in p.sample(grid))))
+        return out
+
     def describe(self) -> dict[str, str]:
         return {name: p.describe() for name, p in self.prescriptions.items()}
 
@@ -529,7 +555,7 @@ class Forcing:
                 for r, k in enumerate(rows):
                     sim.set_state(traj.qpos[k], traj.qvel[k], traj.act[k], traj.time[k])
                     mujoco.mj_forward(m, d)
-                    q_out[r] = d.qfrc_applied[idx]
+                    q_out[r] = _applied_force(sim, d, idx)
                     if all_angles:
                         # Q_j = M . axis_j for the three hinge axes: solve for M.
                         axes = np.array([kin.C @ d.xaxis[j] for j in hinge])
@@ -550,6 +576,16 @@ class Forcing:
 
 # ---------------------------------------------------------------------------------------------
 # Helpers
+
+def _applied_force(sim, d: mujoco.MjData, idx) -> np.ndarray:
+    """The forcing's generalized force on the forced dofs after mj_forward: the forces of the
+    native forcing's actuators (simulate.Simulation with the C forcing sets
+    `forcing_outputs`, their actuator_force addresses) or qfrc_applied (mjcb_control)."""
+    outputs = getattr(sim, "forcing_outputs", None)
+    if outputs is not None:
+        return d.actuator_force[outputs]
+    return d.qfrc_applied[idx]
+
 
 def _neck_reference(m: mujoco.MjModel) -> np.ndarray:
     """s0 = (0, 0, -l_eq) from the compiled model: the head's N-H site sits at N-T + s0 at qpos0."""

@@ -23,16 +23,22 @@ Loading the plugin from C (any program linked with the same MuJoCo release):
 
 `python -c "import vom_mj.plugin as p; print(p.library_path())"` prints the path. The library is
 built for one MuJoCo release (its SONAME carries the full version); `load()` refuses a mismatch.
+
+The same library holds `vom.forcing` (plugins/vom_forcing.c): exact forced motion as actuator
+forces computed in C at every RK4 stage, so a forced crash runs with no Python callback
+(`add_forcing`; see plugins/README.md).
 """
 
 from __future__ import annotations
 
+import base64
 import math
 import re
 import threading
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 NAME = "vom.occupant"
 INSTANCE = "occupant"
@@ -175,6 +181,106 @@ def add_plugin(spec: mujoco.MjSpec, occ, refs=None) -> mujoco.MjsPlugin:
             act.actlimited = True
             act.actrange = [-1e12, 0.0]
     return instance
+
+
+# ---------------------------------------------------------------------------------------------
+# Exact forced motion in C: the plugin vom.forcing (plugins/vom_forcing.c, same library)
+
+FORCING_NAME = "vom.forcing"
+FORCING_INSTANCE = "forcing"
+FORCING_PREFIX = "forcing_"
+PACK_ABOVE = 16  # longer arrays are written as base64 doubles (exact, compact, fast to read)
+
+
+def _packed(values) -> str:
+    """Exact text of a float array: decimal repr when short, else "base64:" and the base64 of
+    its little-endian IEEE-754 doubles (vom_forcing.c reads both)."""
+    a = np.ascontiguousarray(values, dtype="<f8").ravel()
+    if not np.all(np.isfinite(a)):
+        raise ValueError("plugin config: the forcing tables must be finite")
+    if a.size <= PACK_ABOVE:
+        return _numbers(a.tolist())
+    return "base64:" + base64.b64encode(a.tobytes()).decode("ascii")
+
+
+def unpack(text: str) -> np.ndarray:
+    """The numbers of a config string written by `_packed` or `_numbers`."""
+    text = text.strip()
+    if text.startswith("base64:"):
+        return np.frombuffer(base64.b64decode(text[len("base64:"):]), dtype="<f8").copy()
+    return np.array([float(x) for x in text.replace(",", " ").split()])
+
+
+def forcing_config(tables, offsets, tolerance: float | None = None) -> dict[str, str]:
+    """The config attributes of vom.forcing: `tables` per forced coordinate (actuator order)
+    (t, q, qdot, qacc) of equal lengths (SI; one row: constant), `offsets` qpos - q per
+    coordinate, `tolerance` of the initial-state check (relative, default 1e-9)."""
+    if len(tables) != len(offsets) or not tables:
+        raise ValueError(f"forcing config: {len(tables)} tables for {len(offsets)} offsets")
+    cols = [[np.asarray(tab[k], dtype=float).ravel() for tab in tables] for k in range(4)]
+    for j, tab in enumerate(zip(*cols)):
+        if len({c.size for c in tab}) != 1 or tab[0].size < 1:
+            raise ValueError(f"forcing config: table {j} has columns of lengths "
+                             f"{[c.size for c in tab]}; t, q, qdot, qacc must be equally long")
+    cfg = {"knots": " ".join(str(c.size) for c in cols[0])}
+    for key, col in zip(("time", "q", "qdot", "qacc"), cols):
+        cfg[key] = _packed(np.concatenate(col))
+    cfg["qpos_offset"] = _numbers(offsets)
+    if tolerance is not None:
+        cfg["tolerance"] = _numbers([tolerance])
+    return cfg
+
+
+def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | None = None,
+                model: mujoco.MjModel | None = None) -> list[str]:
+    """Make a spec's forced motion native: one vom.forcing instance and one actuator per forced
+    coordinate (`forcing_<name>`: joint transmission on the forced joint, gear 1, no state,
+    no limits), whose force is the generalized force giving the prescribed acceleration at every
+    RK4 stage, solved in C. The compiled model is then self-contained (MJCF) and runs with no
+    Python callback: in mujoco.rollout threads, the viewer, C programs.
+
+    forcing: a vom_mj.forcing.Forcing. horizon: the last time (s) a run will reach (a rollout
+    of nstep steps from t = 0 reaches nstep * h); analytic prescriptions are tabulated up to
+    it (Forcing.native_tables), tables must cover it. timestep: h (default the spec's).
+    model: a compiled model with the same joints (e.g. the one the state was set on) to find
+    the forced dofs and offsets; None compiles the spec as it is. Add this after every other
+    actuator plugin (model.build_spec adds vom.occupant first). Returns the actuator names.
+    The state at t = 0 must be on the prescription (Forcing.initial_posture): the plugin
+    warns once per mjData when it is not (vom_mj.simulate raises ForcingError)."""
+    load()
+    h = float(timestep if timestep is not None else spec.option.timestep)
+    dofs = forcing.dofs(model if model is not None else spec.compile())
+    tables = forcing.native_tables(horizon, h)
+    spec.activate_plugin(FORCING_NAME)
+    instance = spec.add_plugin(name=FORCING_INSTANCE, plugin_name=FORCING_NAME, active=True)
+    instance.config = forcing_config(tables, [f.offset for f in dofs])
+    names = []
+    for f in dofs:
+        act = spec.add_actuator(name=FORCING_PREFIX + f.name, target=f.joint)
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.gear[0] = 1.0
+        act.gainprm[0] = 0.0
+        act.biastype = mujoco.mjtBias.mjBIAS_NONE
+        act.dyntype = mujoco.mjtDyn.mjDYN_NONE
+        act.actdim = 0
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        act.plugin.plugin_name = FORCING_NAME
+        act.plugin.name = FORCING_INSTANCE
+        act.plugin.active = True
+        names.append(act.name)
+    return names
+
+
+def forcing_outputs(m: mujoco.MjModel) -> np.ndarray | None:
+    """actuator_force addresses of the native forcing's actuators (forced-coordinate order),
+    None when the model has no vom.forcing instance. After mj_forward, d.actuator_force there is
+    the generalized force on each forced coordinate (N or N m)."""
+    instance = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PLUGIN, FORCING_INSTANCE)
+    if instance < 0:
+        return None
+    ids = np.flatnonzero(np.asarray(m.actuator_plugin) == instance)
+    return np.asarray(m.actuator_outadr)[ids]
 
 
 # Importing the native path makes the plugin available.

@@ -69,14 +69,24 @@ class Simulation:
     On the plugin path the elastic references are part of the model: `laws.set_references(d)`
     rebuilds `m` and `d` (the state is kept).
     forcing: optional object with `install(sim)` returning a context manager (vom_mj.forcing).
+    forcing_path: how a vom_mj.forcing.Forcing is imposed on the plugin path: "native" (default
+    there) in the C plugin vom.forcing (vom_mj.plugin.add_forcing: the model carries the
+    prescription and no Python callback runs; `forcing_outputs` are the actuator_force
+    addresses of the forcing actuators), or "python" (mjcb_control, as on the reference path,
+    which always uses it). forcing_horizon: time (s) up to which the native model tabulates
+    the prescription; `run` rebuilds the model (state kept) when it goes further.
     """
 
     def __init__(self, occ: Occupant, posture: state_stage.Posture | None = None,
                  root: int = 1, root_joint: str = "free", timestep: float = 1e-4,
                  equilibrium: state_stage.Posture | None = None, forcing=None,
-                 path: str = "plugin"):
+                 path: str = "plugin", forcing_path: str | None = None,
+                 forcing_horizon: float = 0.0):
         if path not in PATHS:
             raise ValueError(f"path = {path!r}: allowed values are {', '.join(PATHS)}")
+        self.forcing_native = _native_forcing(path, forcing, forcing_path)
+        self.forcing_outputs = None
+        self._horizon = float(forcing_horizon)
         self.occ = occ
         self.path = path
         self._options = {"root": root, "root_joint": root_joint, "timestep": timestep}
@@ -97,7 +107,14 @@ class Simulation:
 
     def _use_plugin(self, refs: References, src: mujoco.MjData) -> None:
         """Compile the plugin-path model for these references; carry the state of `src` over."""
-        m = model_stage.build_model(self.occ, forces="plugin", refs=refs, **self._options)
+        spec = model_stage.build_spec(self.occ, forces="plugin", refs=refs, **self._options)
+        if self.forcing_native:
+            from .plugin import add_forcing, forcing_outputs
+
+            add_forcing(spec, self.forcing, self._horizon, model=self.m)
+        m = spec.compile()
+        if self.forcing_native:
+            self.forcing_outputs = forcing_outputs(m)
         d = mujoco.MjData(m)
         d.qpos[:], d.qvel[:], d.act[:], d.time = src.qpos, src.qvel, src.act, src.time
         mujoco.mj_kinematics(m, d)
@@ -105,11 +122,24 @@ class Simulation:
         self.m, self.d = m, d
         self.laws = _PluginLaws(self, m, self.occ, refs)
 
+    def _cover(self, end: float) -> None:
+        """Native forcing: make the model's tables reach time `end` (rebuild, state kept)."""
+        if self.forcing_native and end > self._horizon + 1e-12:
+            applied, xfrc = self.d.qfrc_applied.copy(), self.d.xfrc_applied.copy()
+            self._horizon = float(end)
+            self._use_plugin(self.laws.refs, self.d)
+            self.d.qfrc_applied[:], self.d.xfrc_applied[:] = applied, xfrc
+
     @contextlib.contextmanager
     def installed(self):
         with contextlib.ExitStack() as stack:
             stack.enter_context(self.laws.install())
-            if self.forcing is not None:
+            if self.forcing is not None and self.forcing_native:
+                # the model imposes it; only the start is checked here (the plugin would warn)
+                self._cover(self.d.time)
+                if self.d.time == 0.0:
+                    self.forcing.check_initial(self.m, self.d)
+            elif self.forcing is not None:
                 stack.enter_context(self.forcing.install(self))
             yield
 
@@ -121,6 +151,7 @@ class Simulation:
         """Integrate for `duration` seconds from the current state; record every step."""
         if not duration > 0:
             raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
+        self._cover(self.d.time + round(duration / self.m.opt.timestep) * self.m.opt.timestep)
         m, d = self.m, self.d
         steps = round(duration / m.opt.timestep)
         t = np.empty(steps + 1)
@@ -145,3 +176,19 @@ class Simulation:
     def set_state(self, qpos, qvel, act, time=0.0) -> None:
         self.d.qpos[:], self.d.qvel[:], self.d.act[:] = qpos, qvel, act
         self.d.time = time
+
+
+FORCING_PATHS = ("native", "python")
+
+
+def _native_forcing(path: str, forcing, forcing_path: str | None) -> bool:
+    """Whether the forcing runs in the C plugin vom.forcing (see Simulation)."""
+    if forcing_path is not None and forcing_path not in FORCING_PATHS:
+        raise ValueError(f"forcing_path = {forcing_path!r}: allowed values are "
+                         f"{', '.join(FORCING_PATHS)}")
+    can = forcing is not None and hasattr(forcing, "native_tables")
+    if forcing_path == "native" and not (can and path == "plugin"):
+        raise ValueError("forcing_path = 'native' needs path = 'plugin' and a "
+                         "vom_mj.forcing.Forcing (got path = "
+                         f"{path!r}, forcing {type(forcing).__name__})")
+    return can and path == "plugin" and forcing_path != "python"

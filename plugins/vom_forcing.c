@@ -1,0 +1,662 @@
+/* vom.forcing: exact forced motion (SPEC §5, thesis §7) as a MuJoCo actuator plugin.
+ *
+ * Any subset of the slide and hinge coordinates can be prescribed as q(t), qdot(t), qacc(t).
+ * One actuator per forced coordinate (joint transmission on the forced joint, gear 1, no state)
+ * is bound to one instance of this plugin. At every evaluation (each RK4 stage: d->time is the
+ * stage time) the instance sets the forces of its actuators to the generalized force lambda on
+ * the forced dofs F that makes their acceleration the prescribed one:
+ *
+ *     qacc = M^-1 (f0 + P_F' lambda),   qacc[F] = a(t)
+ *     =>  (M^-1)_FF lambda = a(t) - (M^-1 f0)[F]
+ *
+ * with f0 every other smooth force (qfrc_passive - qfrc_bias + qfrc_applied + the other
+ * actuators' forces + xfrc_applied), solved jointly for all forced dofs with the model's own
+ * factorization of M (mj_solveM). The free coordinates then obey the reduced equations
+ * (7.1.1-7.1.4): this is the same computation as vom_mj/forcing.py's mjcb_control, done in C so
+ * that a forced model is self-contained and runs without Python (mujoco.rollout threads,
+ * simulate, C programs).
+ *
+ * Where it runs (engine_forward.c, mj_fwdActuation): after mj_fwdPosition (M factorized in qLD)
+ * and mj_fwdVelocity (qfrc_passive, qfrc_bias), and after the built-in actuators' forces, inside
+ * the loop over actuator-plugin instances; qfrc_actuator = moment' * actuator_force is formed
+ * after that loop. So f0 takes the other actuators' forces from actuator_force (clamped as MuJoCo
+ * will clamp them), which requires this instance to come after every other actuator-plugin
+ * instance (checked at init). Not handled, refused at init: force limits on the forcing
+ * actuators or actuator force limits on the forced joints (MuJoCo would clamp lambda), tendon
+ * actuator force limits and DC-motor actuators (both change forces after the plugins run).
+ * Exact only without active constraints (d->nefc == 0: the constraint force comes later);
+ * with constraints the forces are set to NaN and a warning is issued, so the run stops.
+ *
+ * The prescription (config attributes; numbers are whitespace-separated decimal text, or
+ * "base64:" followed by the base64 of little-endian IEEE-754 doubles; both exact when written
+ * by vom_mj/plugin.py):
+ *   knots        one integer per forced coordinate (in actuator order): its table's length
+ *   time q qdot qacc   the tables, concatenated in actuator order (sum of knots values each);
+ *                a table of one row is constant in time; longer tables are linearly
+ *                interpolated (SPEC §5) and valid on [time[0], time[-1]] +- 1e-9 s
+ *   qpos_offset  optional, one per coordinate: the joint's qpos is q + offset (default 0)
+ *   tolerance    optional (default 1e-9): initial-state check, |x - x_prescribed| <= tol (1 + |x|)
+ * Interpolation is that of vom_mj.forcing.Table.__call__: i = (number of knots < t) - 1 clipped
+ * to 0..n-2, w = (t - t_i) / (t_(i+1) - t_i) clipped to [0, 1], v = v_i + w (v_(i+1) - v_i).
+ * Analytic prescriptions are sampled by vom_mj/plugin.py on a grid of spacing h/2, so the RK4
+ * stage times t, t + h/2, t + h are knots and the forcing equals the analytic one there.
+ *
+ * Initial state: whenever d->time equals a table's first time, the forced coordinate's qpos and
+ * qvel are compared with the prescription; a mismatch gives one warning per mjData (the motion
+ * then has the prescribed acceleration from a wrong start). vom_mj.simulate raises instead.
+ *
+ * Thread safety: all per-simulation memory hangs off mjData (plugin_data); compute changes
+ * nothing global, so many mjData may run in parallel.
+ */
+
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <mujoco/mjplugin.h>
+#include <mujoco/mujoco.h>
+
+#define PLUGIN_NAME "vom.forcing"
+#define TIME_TOL 1e-9
+
+static const char* const kAttributes[] = {
+  "knots", "time", "q", "qdot", "qacc", "qpos_offset", "tolerance",
+};
+
+typedef struct {
+  int k;              /* forced coordinates */
+  int* actuator;      /* actuator ids, ascending (k) */
+  int* outadr;        /* their actuator_force addresses (k) */
+  int* dof;           /* forced dof (k) */
+  int* qposadr;       /* forced qpos address (k) */
+  int* first;         /* first table row (k) */
+  int* count;         /* table rows (k) */
+  double* t;          /* tables, concatenated */
+  double* q;
+  double* qd;
+  double* qa;
+  double* offset;     /* qpos = q + offset (k) */
+  double tol;
+  int* other;         /* actuators not bound to this instance */
+  int nother;
+  mjtNum* rhs;        /* (k + 1) x nv: unit vectors on F, then f0 */
+  mjtNum* sol;        /* (k + 1) x nv: M^-1 rhs */
+  mjtNum* A;          /* k x k */
+  mjtNum* b;          /* k */
+  /* one warning per mjData for each kind of trouble */
+  int warned_initial, warned_range, warned_constraint;
+} Forcing;
+
+static void forcing_free(Forcing* f) {
+  if (!f) return;
+  free(f->actuator);
+  free(f->outadr);
+  free(f->dof);
+  free(f->qposadr);
+  free(f->first);
+  free(f->count);
+  free(f->t);
+  free(f->q);
+  free(f->qd);
+  free(f->qa);
+  free(f->offset);
+  free(f->other);
+  free(f->rhs);
+  free(f->sol);
+  free(f->A);
+  free(f->b);
+  free(f);
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* configuration: numbers as decimal text or base64 of little-endian doubles */
+
+/* base64 alphabet value of each byte; -1: not in the alphabet */
+static signed char kB64[256];  /* filled once when the library is loaded */
+
+static void b64_table(void) {
+  static const char* const alphabet =
+      "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  for (int i = 0; i < 256; i++) kB64[i] = -1;
+  for (int i = 0; i < 64; i++) kB64[(unsigned char)alphabet[i]] = (signed char)i;
+}
+
+static int little_endian(void) {
+  const uint16_t one = 1;
+  unsigned char first;
+  memcpy(&first, &one, 1);
+  return first == 1;
+}
+
+/* Decode base64 text (no whitespace inside, '=' padding at the end) of little-endian doubles
+ * into a new array; returns the number of doubles or -1 (message in err). */
+static long decode_base64(const char* text, double** out, char* err, size_t nerr,
+                          const char* key) {
+  size_t len = strlen(text);
+  while (len && (text[len - 1] == ' ' || text[len - 1] == '\n' || text[len - 1] == '\t' ||
+                 text[len - 1] == '\r')) len--;
+  size_t pad = 0;
+  while (pad < 2 && len > pad && text[len - 1 - pad] == '=') pad++;
+  if (len % 4) {
+    snprintf(err, nerr, PLUGIN_NAME ": config '%s': base64 text of %zu characters is not a "
+             "multiple of 4", key, len);
+    return -1;
+  }
+  size_t nbytes = len / 4 * 3 - pad;
+  if (nbytes % 8) {
+    snprintf(err, nerr, PLUGIN_NAME ": config '%s': %zu bytes of base64 data is not a whole "
+             "number of 8-byte doubles", key, nbytes);
+    return -1;
+  }
+  unsigned char* bytes = (unsigned char*)malloc(len / 4 * 3 + 8);
+  if (!bytes) {
+    snprintf(err, nerr, PLUGIN_NAME ": out of memory reading '%s'", key);
+    return -1;
+  }
+  const unsigned char* p = (const unsigned char*)text;
+  size_t o = 0;
+  for (size_t i = 0; i < len; i += 4) {
+    int v[4];
+    for (int c = 0; c < 4; c++) {
+      unsigned char ch = p[i + c];
+      v[c] = (ch == '=' && i + c >= len - pad) ? 0 : kB64[ch];
+      if (v[c] < 0) {
+        snprintf(err, nerr, PLUGIN_NAME ": config '%s': invalid base64 character '%c' at %zu",
+                 key, ch, i + c);
+        free(bytes);
+        return -1;
+      }
+    }
+    unsigned int w = ((unsigned)v[0] << 18) | ((unsigned)v[1] << 12) | ((unsigned)v[2] << 6) |
+                     (unsigned)v[3];
+    bytes[o++] = (unsigned char)(w >> 16);
+    bytes[o++] = (unsigned char)(w >> 8);
+    bytes[o++] = (unsigned char)w;
+  }
+  long n = (long)(nbytes / 8);
+  if (!little_endian()) {
+    for (long k = 0; k < n; k++) {
+      for (int b = 0; b < 4; b++) {
+        unsigned char t = bytes[8 * k + b];
+        bytes[8 * k + b] = bytes[8 * k + 7 - b];
+        bytes[8 * k + 7 - b] = t;
+      }
+    }
+  }
+  *out = (double*)malloc(sizeof(double) * (size_t)(n + 1));
+  if (!*out) {
+    free(bytes);
+    snprintf(err, nerr, PLUGIN_NAME ": out of memory reading '%s'", key);
+    return -1;
+  }
+  memcpy(*out, bytes, sizeof(double) * (size_t)n);
+  free(bytes);
+  return n;
+}
+
+static long parse_decimal(const char* text, double* out, long cap, char* err, size_t nerr,
+                          const char* key) {
+  const char* p = text;
+  long got = 0;
+  for (;;) {
+    while (*p == ' ' || *p == '\t' || *p == '\n' || *p == '\r' || *p == ',') p++;
+    if (!*p) break;
+    char* end;
+    double v = strtod(p, &end);
+    if (end == p) {
+      snprintf(err, nerr, PLUGIN_NAME ": config '%s': not a number at '%.20s'", key, p);
+      return -1;
+    }
+    if (out && got < cap) out[got] = v;
+    got++;
+    p = end;
+  }
+  return got;
+}
+
+/* Read attribute `key` into a new array (*out, *count); absent: count 0. 0 on success. */
+static int read_array(const mjModel* m, int instance, const char* key, double** out,
+                      long* count, char* err, size_t nerr) {
+  const char* text = mj_getPluginConfig(m, instance, key);
+  *out = NULL;
+  *count = 0;
+  if (!text) return 0;
+  while (*text == ' ' || *text == '\t' || *text == '\n' || *text == '\r') text++;
+  long n;
+  if (!strncmp(text, "base64:", 7)) {
+    n = decode_base64(text + 7, out, err, nerr, key);
+    if (n < 0) return -1;
+  } else {
+    n = parse_decimal(text, NULL, 0, err, nerr, key);
+    if (n < 0) return -1;
+    *out = (double*)malloc(sizeof(double) * (size_t)(n + 1));
+    if (!*out) {
+      snprintf(err, nerr, PLUGIN_NAME ": out of memory reading '%s'", key);
+      return -1;
+    }
+    parse_decimal(text, *out, n, err, nerr, key);
+  }
+  for (long i = 0; i < n; i++) {
+    if (!isfinite((*out)[i])) {
+      snprintf(err, nerr, PLUGIN_NAME ": config '%s'[%ld] = %g: values must be finite", key, i,
+               (*out)[i]);
+      return -1;
+    }
+  }
+  *count = n;
+  return 0;
+}
+
+static const char* actuator_name(const mjModel* m, int id) {
+  const char* name = mj_id2name(m, mjOBJ_ACTUATOR, id);
+  return name ? name : "(unnamed)";
+}
+
+static Forcing* forcing_new(const mjModel* m, int instance, char* err, size_t nerr) {
+  Forcing* f = (Forcing*)calloc(1, sizeof(Forcing));
+  double* knots = NULL;
+  double* tol = NULL;
+  long nknots = 0, ntol = 0;
+  if (!f) {
+    snprintf(err, nerr, PLUGIN_NAME ": out of memory");
+    return NULL;
+  }
+
+  /* the forcing actuators: bound to this instance, in actuator order */
+  for (int i = 0; i < m->nu; i++) {
+    if (m->actuator_plugin[i] == instance) f->k++;
+  }
+  int k = f->k, nv = (int)m->nv;
+  if (k == 0) {
+    snprintf(err, nerr, PLUGIN_NAME ": no actuator is bound to this plugin instance (one per "
+             "forced coordinate is required)");
+    goto fail;
+  }
+  f->actuator = (int*)calloc((size_t)k, sizeof(int));
+  f->outadr = (int*)calloc((size_t)k, sizeof(int));
+  f->dof = (int*)calloc((size_t)k, sizeof(int));
+  f->qposadr = (int*)calloc((size_t)k, sizeof(int));
+  f->first = (int*)calloc((size_t)k, sizeof(int));
+  f->count = (int*)calloc((size_t)k, sizeof(int));
+  f->other = (int*)calloc((size_t)m->nu + 1, sizeof(int));
+  f->rhs = (mjtNum*)calloc((size_t)((k + 1) * nv), sizeof(mjtNum));
+  f->sol = (mjtNum*)calloc((size_t)((k + 1) * nv), sizeof(mjtNum));
+  f->A = (mjtNum*)calloc((size_t)(k * k), sizeof(mjtNum));
+  f->b = (mjtNum*)calloc((size_t)k, sizeof(mjtNum));
+  if (!f->actuator || !f->outadr || !f->dof || !f->qposadr || !f->first || !f->count ||
+      !f->other || !f->rhs || !f->sol || !f->A || !f->b) {
+    snprintf(err, nerr, PLUGIN_NAME ": out of memory");
+    goto fail;
+  }
+  int j = 0;
+  for (int i = 0; i < m->nu; i++) {
+    int p = m->actuator_plugin[i];
+    if (p != instance) {
+      f->other[f->nother++] = i;
+      if (p > instance) {
+        snprintf(err, nerr, PLUGIN_NAME ": actuator '%s' belongs to plugin instance %d, declared "
+                 "after this forcing instance (%d); the forcing must be the last actuator plugin "
+                 "(it needs every other actuator force)", actuator_name(m, i), p, instance);
+        goto fail;
+      }
+      if (m->actuator_biastype[i] == mjBIAS_DCMOTOR) {
+        snprintf(err, nerr, PLUGIN_NAME ": DC-motor actuator '%s' is not supported with exact "
+                 "forcing", actuator_name(m, i));
+        goto fail;
+      }
+      if (m->actuator_trntype[i] == mjTRN_TENDON &&
+          m->tendon_actfrclimited[m->actuator_trnid[2 * i]]) {
+        snprintf(err, nerr, PLUGIN_NAME ": actuator '%s' acts on a tendon with actuator force "
+                 "limits, which exact forcing does not support", actuator_name(m, i));
+        goto fail;
+      }
+      continue;
+    }
+    const char* name = actuator_name(m, i);
+    int jid = m->actuator_trnid[2 * i];
+    if (m->actuator_trntype[i] != mjTRN_JOINT || jid < 0 ||
+        (m->jnt_type[jid] != mjJNT_SLIDE && m->jnt_type[jid] != mjJNT_HINGE)) {
+      snprintf(err, nerr, PLUGIN_NAME ": actuator '%s' needs a joint transmission on a slide or "
+               "hinge joint (the forced coordinate)", name);
+      goto fail;
+    }
+    if (m->actuator_gear[6 * m->actuator_outadr[i]] != 1.0) {
+      snprintf(err, nerr, PLUGIN_NAME ": actuator '%s' needs gear 1 (its force is the generalized "
+               "force on the forced dof)", name);
+      goto fail;
+    }
+    if (m->actuator_forcelimited[i] || m->jnt_actfrclimited[jid]) {
+      snprintf(err, nerr, PLUGIN_NAME ": actuator '%s': force limits on a forcing actuator or its "
+               "joint would clamp the forcing force; remove them", name);
+      goto fail;
+    }
+    f->actuator[j] = i;
+    f->outadr[j] = m->actuator_outadr[i];
+    f->dof[j] = m->jnt_dofadr[jid];
+    f->qposadr[j] = m->jnt_qposadr[jid];
+    for (int prev = 0; prev < j; prev++) {
+      if (f->dof[prev] == f->dof[j]) {
+        snprintf(err, nerr, PLUGIN_NAME ": actuators '%s' and '%s' force the same joint",
+                 actuator_name(m, f->actuator[prev]), name);
+        goto fail;
+      }
+    }
+    j++;
+  }
+
+  /* tables */
+  if (read_array(m, instance, "knots", &knots, &nknots, err, nerr)) goto fail;
+  if (nknots != k) {
+    snprintf(err, nerr, PLUGIN_NAME ": config 'knots' has %ld values for %d forcing actuators",
+             nknots, k);
+    goto fail;
+  }
+  long total = 0;
+  for (j = 0; j < k; j++) {
+    double v = knots[j];
+    if (!(v >= 1 && v == floor(v) && v < 1e9)) {
+      snprintf(err, nerr, PLUGIN_NAME ": config 'knots'[%d] = %g (actuator '%s'): a whole number "
+               ">= 1 is required", j, v, actuator_name(m, f->actuator[j]));
+      goto fail;
+    }
+    f->first[j] = (int)total;
+    f->count[j] = (int)v;
+    total += (long)v;
+  }
+  static const char* const tables[] = {"time", "q", "qdot", "qacc"};
+  double** dest[] = {&f->t, &f->q, &f->qd, &f->qa};
+  for (int a = 0; a < 4; a++) {
+    long n;
+    if (read_array(m, instance, tables[a], dest[a], &n, err, nerr)) goto fail;
+    if (n != total) {
+      snprintf(err, nerr, PLUGIN_NAME ": config '%s' has %ld values; 'knots' sums to %ld",
+               tables[a], n, total);
+      goto fail;
+    }
+  }
+  for (j = 0; j < k; j++) {
+    const double* t = f->t + f->first[j];
+    for (int i = 1; i < f->count[j]; i++) {
+      if (!(t[i] > t[i - 1])) {
+        snprintf(err, nerr, PLUGIN_NAME ": config 'time' of actuator '%s': times must be strictly "
+                 "increasing (row %d: %.17g after %.17g)", actuator_name(m, f->actuator[j]), i,
+                 t[i], t[i - 1]);
+        goto fail;
+      }
+    }
+  }
+  long noff;
+  if (read_array(m, instance, "qpos_offset", &f->offset, &noff, err, nerr)) goto fail;
+  if (noff == 0) {
+    free(f->offset);
+    f->offset = (double*)calloc((size_t)k, sizeof(double));
+    if (!f->offset) {
+      snprintf(err, nerr, PLUGIN_NAME ": out of memory");
+      goto fail;
+    }
+  } else if (noff != k) {
+    snprintf(err, nerr, PLUGIN_NAME ": config 'qpos_offset' has %ld values for %d forcing "
+             "actuators", noff, k);
+    goto fail;
+  }
+  f->tol = 1e-9;
+  if (read_array(m, instance, "tolerance", &tol, &ntol, err, nerr)) goto fail;
+  if (ntol > 1 || (ntol == 1 && !(tol[0] >= 0))) {
+    snprintf(err, nerr, PLUGIN_NAME ": config 'tolerance': one number >= 0 is required");
+    goto fail;
+  }
+  if (ntol == 1) f->tol = tol[0];
+  free(knots);
+  free(tol);
+  return f;
+
+fail:
+  free(knots);
+  free(tol);
+  forcing_free(f);
+  return NULL;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* evaluation */
+
+/* Linear interpolation of column `v` of coordinate j's table at time x (Table.__call__). */
+static double lookup(const Forcing* f, int j, const double* v, double x) {
+  int n = f->count[j];
+  const double* t = f->t + f->first[j];
+  v += f->first[j];
+  if (n == 1) return v[0];
+  int lo = 0, hi = n;  /* first index with t >= x (numpy searchsorted, side left) */
+  while (lo < hi) {
+    int mid = lo + (hi - lo) / 2;
+    if (t[mid] < x) lo = mid + 1;
+    else hi = mid;
+  }
+  int i = lo - 1;
+  if (i < 0) i = 0;
+  if (i > n - 2) i = n - 2;
+  double w = (x - t[i]) / (t[i + 1] - t[i]);
+  if (w < 0.0) w = 0.0;
+  if (w > 1.0) w = 1.0;
+  return v[i] + w * (v[i + 1] - v[i]);
+}
+
+static int in_range(const Forcing* f, int j, double x) {
+  int n = f->count[j];
+  if (n == 1) return 1;
+  const double* t = f->t + f->first[j];
+  return x >= t[0] - TIME_TOL && x <= t[n - 1] + TIME_TOL;
+}
+
+static void check_initial(const mjModel* m, const mjData* d, Forcing* f) {
+  if (f->warned_initial) return;
+  for (int j = 0; j < f->k; j++) {
+    if (d->time != f->t[f->first[j]]) continue;
+    double q = f->q[f->first[j]], qd = f->qd[f->first[j]];
+    double have_q = d->qpos[f->qposadr[j]] - f->offset[j], have_v = d->qvel[f->dof[j]];
+    if (fabs(have_q - q) > f->tol * (1 + fabs(q)) || fabs(have_v - qd) > f->tol * (1 + fabs(qd))) {
+      f->warned_initial = 1;
+      mju_warning(PLUGIN_NAME ": actuator '%s' at t = %.9g s: the state has q = %.9g, qdot = %.9g "
+                  "but the prescription gives q = %.9g, qdot = %.9g; the forced coordinate follows "
+                  "the prescribed acceleration from this start", actuator_name(m, f->actuator[j]),
+                  d->time, have_q, have_v, q, qd);
+      return;
+    }
+  }
+}
+
+/* Solve A x = b in place (x in b), A k x k row-major, partial pivoting; 0 if singular. */
+static int solve_small(mjtNum* A, mjtNum* b, int k) {
+  for (int c = 0; c < k; c++) {
+    int p = c;
+    for (int r = c + 1; r < k; r++) {
+      if (fabs(A[r * k + c]) > fabs(A[p * k + c])) p = r;
+    }
+    if (A[p * k + c] == 0.0) return 0;
+    if (p != c) {
+      for (int i = 0; i < k; i++) {
+        mjtNum s = A[c * k + i];
+        A[c * k + i] = A[p * k + i];
+        A[p * k + i] = s;
+      }
+      mjtNum s = b[c];
+      b[c] = b[p];
+      b[p] = s;
+    }
+    for (int r = c + 1; r < k; r++) {
+      mjtNum g = A[r * k + c] / A[c * k + c];
+      if (g == 0.0) continue;
+      for (int i = c; i < k; i++) A[r * k + i] -= g * A[c * k + i];
+      b[r] -= g * b[c];
+    }
+  }
+  for (int c = k - 1; c >= 0; c--) {
+    mjtNum s = b[c];
+    for (int i = c + 1; i < k; i++) s -= A[c * k + i] * b[i];
+    b[c] = s / A[c * k + c];
+  }
+  return 1;
+}
+
+static void set_nan(const Forcing* f, mjData* d) {
+  for (int j = 0; j < f->k; j++) d->actuator_force[f->outadr[j]] = NAN;
+}
+
+/* f0 += the other actuators' generalized forces, as mj_fwdActuation will form them */
+static void add_other_actuators(const mjModel* m, const mjData* d, const Forcing* f,
+                                mjtNum* f0) {
+  for (int n = 0; n < f->nother; n++) {
+    int a = f->other[n];
+    int oadr = m->actuator_outadr[a], onum = m->actuator_outnum[a];
+    mjtNum force[8];
+    mjtNum* fv = force;
+    mjtNum* heap = NULL;
+    if (onum > 8) {
+      heap = (mjtNum*)malloc(sizeof(mjtNum) * (size_t)onum);
+      if (!heap) continue;
+      fv = heap;
+    }
+    memcpy(fv, d->actuator_force + oadr, sizeof(mjtNum) * (size_t)onum);
+    if (m->actuator_forcelimited[a]) {
+      const mjtNum* range = m->actuator_forcerange + 2 * a;
+      if (m->actuator_gaintype[a] == mjGAIN_SO3) {
+        mjtNum norm = mju_norm3(fv);
+        if (norm > range[1]) mju_scl3(fv, fv, range[1] / norm);
+      } else {
+        for (int o = 0; o < onum; o++) fv[o] = fv[o] < range[0] ? range[0]
+                                             : (fv[o] > range[1] ? range[1] : fv[o]);
+      }
+    }
+    for (int o = 0; o < onum; o++) {
+      if (fv[o] == 0.0) continue;
+      int row = oadr + o;
+      int adr = d->moment_rowadr[row], nnz = d->moment_rownnz[row];
+      for (int e = 0; e < nnz; e++) {
+        f0[d->moment_colind[adr + e]] += d->actuator_moment[adr + e] * fv[o];
+      }
+    }
+    free(heap);
+  }
+}
+
+static void evaluate(const mjModel* m, mjData* d, Forcing* f) {
+  int k = f->k, nv = (int)m->nv;
+  double t = d->time;
+  check_initial(m, d, f);
+  if (d->nefc > 0) {
+    if (!f->warned_constraint) {
+      f->warned_constraint = 1;
+      mju_warning(PLUGIN_NAME ": %d active constraints at t = %.9g s; exact forcing assumes none "
+                  "(the forcing forces are set to NaN)", d->nefc, t);
+    }
+    set_nan(f, d);
+    return;
+  }
+  for (int j = 0; j < k; j++) {
+    if (!in_range(f, j, t)) {
+      if (!f->warned_range) {
+        const double* tj = f->t + f->first[j];
+        f->warned_range = 1;
+        mju_warning(PLUGIN_NAME ": actuator '%s': time %.9g s is outside its table's range "
+                    "[%.9g, %.9g] s (the forcing forces are set to NaN)",
+                    actuator_name(m, f->actuator[j]), t, tj[0], tj[f->count[j] - 1]);
+      }
+      set_nan(f, d);
+      return;
+    }
+  }
+
+  /* right-hand sides: unit vectors on the forced dofs, then f0 */
+  mjtNum* f0 = f->rhs + k * nv;
+  mju_zero(f->rhs, (k + 1) * nv);
+  for (int j = 0; j < k; j++) f->rhs[j * nv + f->dof[j]] = 1.0;
+  mju_sub(f0, d->qfrc_passive, d->qfrc_bias, nv);
+  mju_addTo(f0, d->qfrc_applied, nv);
+  add_other_actuators(m, d, f, f0);
+  if (m->flg_gravcomp && !mjDISABLED(mjDSBL_GRAVITY) && mju_norm3(m->opt.gravity)) {
+    static const int dofnum[4] = {6, 3, 1, 1};
+    for (int i = 0; i < m->njnt; i++) {
+      if (!m->jnt_actgravcomp[i]) continue;
+      int adr = m->jnt_dofadr[i];
+      mju_addTo(f0 + adr, d->qfrc_gravcomp + adr, dofnum[m->jnt_type[i]]);
+    }
+  }
+  for (int b = 1; b < m->nbody; b++) {  /* as mj_xfrcAccumulate */
+    const mjtNum* xfrc = d->xfrc_applied + 6 * b;
+    if (xfrc[0] || xfrc[1] || xfrc[2] || xfrc[3] || xfrc[4] || xfrc[5]) {
+      mj_applyFT(m, d, xfrc, xfrc + 3, d->xipos + 3 * b, b, f0);
+    }
+  }
+
+  /* M^-1 [e_F, f0] with the factorization of this stage (qLD, from mj_fwdPosition) */
+  mj_solveM(m, d, f->sol, f->rhs, k + 1);
+  const mjtNum* acc0 = f->sol + k * nv;
+  for (int r = 0; r < k; r++) {
+    for (int c = 0; c < k; c++) f->A[r * k + c] = f->sol[c * nv + f->dof[r]];
+    f->b[r] = lookup(f, r, f->qa, t) - acc0[f->dof[r]];
+  }
+  if (!solve_small(f->A, f->b, k)) {
+    set_nan(f, d);
+    return;
+  }
+  for (int j = 0; j < k; j++) d->actuator_force[f->outadr[j]] = f->b[j];
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* plugin callbacks */
+
+static int forcing_nstate(const mjModel* m, int instance) {
+  (void)m;
+  (void)instance;
+  return 0;
+}
+
+static int forcing_init(const mjModel* m, mjData* d, int instance) {
+  char err[512] = "";
+  Forcing* f = forcing_new(m, instance, err, sizeof(err));
+  if (!f) {
+    mju_error("%s", err);
+    return -1;
+  }
+  d->plugin_data[instance] = (uintptr_t)f;
+  return 0;
+}
+
+static void forcing_destroy(mjData* d, int instance) {
+  forcing_free((Forcing*)d->plugin_data[instance]);
+  d->plugin_data[instance] = 0;
+}
+
+static void forcing_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data,
+                          int instance) {
+  (void)m;
+  (void)plugin_state;
+  (void)instance;
+  Forcing* f = (Forcing*)plugin_data;
+  if (f) f->warned_initial = f->warned_range = f->warned_constraint = 0;
+}
+
+static void forcing_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
+  Forcing* f = (Forcing*)d->plugin_data[instance];
+  if (!f || !(capability_bit & mjPLUGIN_ACTUATOR)) return;
+  evaluate(m, d, f);
+}
+
+mjPLUGIN_LIB_INIT(vom_forcing) {
+  b64_table();
+  mjpPlugin plugin;
+  mjp_defaultPlugin(&plugin);
+  plugin.name = PLUGIN_NAME;
+  plugin.capabilityflags |= mjPLUGIN_ACTUATOR;
+  plugin.nattribute = (int)(sizeof(kAttributes) / sizeof(kAttributes[0]));
+  plugin.attributes = kAttributes;
+  plugin.nstate = forcing_nstate;
+  plugin.init = forcing_init;
+  plugin.destroy = forcing_destroy;
+  plugin.reset = forcing_reset;
+  plugin.compute = forcing_compute;
+  mjp_registerPlugin(&plugin);
+}
