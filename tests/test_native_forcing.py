@@ -292,6 +292,27 @@ def test_mjcf_reloads_and_runs_in_a_plain_mujoco_process(occ):
     np.testing.assert_array_equal(np.array([float(v) for v in out.stdout.split()]), b[-1])
 
 
+def test_forcing_sensors_record_the_loads_in_rollout(occ):
+    f = chest_six(occ)
+    sim = f.simulation(occ, vf.trajectory_posture(occ), timestep=H)
+    spec = model.build_spec(occ, root=1, root_joint="bowman", timestep=H, forces="plugin",
+                            refs=sim.laws.refs)
+    names = plugin.add_forcing(spec, f, 0.011, model=sim.m, sensors=True)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = sim.d.qpos, sim.d.qvel
+    x0 = np.empty(mujoco.mj_stateSize(m, FULL))
+    mujoco.mj_getState(m, d, x0, FULL)
+    _, sens = rollout.rollout(m, mujoco.MjData(m), x0[None], nstep=110)
+    traj = sim.run(0.011)
+    loads = f.force_history(sim, traj, every=10)
+    adr = [m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, n)] for n in names]
+    got = sens[0, ::10][:, adr]                      # sensors of step k: time k h
+    want = np.column_stack([loads[f"Q_{n}"] for n in f.names])[:got.shape[0]]
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+    assert np.max(np.abs(want)) > 100.0
+
+
 def test_decimal_and_base64_tables_read_the_same(occ):
     f = pitch_only(occ)
     sim = f.simulation(occ, vf.trajectory_posture(occ), timestep=H)

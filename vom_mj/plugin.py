@@ -232,7 +232,7 @@ def forcing_config(tables, offsets, tolerance: float | None = None) -> dict[str,
 
 
 def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | None = None,
-                model: mujoco.MjModel | None = None) -> list[str]:
+                model: mujoco.MjModel | None = None, sensors: bool = False) -> list[str]:
     """Make a spec's forced motion native: one vom.forcing instance and one actuator per forced
     coordinate (`forcing_<name>`: joint transmission on the forced joint, gear 1, no state,
     no limits), whose force is the generalized force giving the prescribed acceleration at every
@@ -246,7 +246,9 @@ def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | 
     the forced dofs and offsets; None compiles the spec as it is. Add this after every other
     actuator plugin (model.build_spec adds vom.occupant first). Returns the actuator names.
     The state at t = 0 must be on the prescription (Forcing.initial_posture): the plugin
-    warns once per mjData when it is not (vom_mj.simulate raises ForcingError)."""
+    warns once per mjData when it is not (vom_mj.simulate raises ForcingError).
+    sensors: also an actuator-force sensor `forcing_<name>` per coordinate, so rollout records
+    the forcing loads (N, N m: Forcing.force_history's Q_<name>) in its sensor data."""
     load()
     h = float(timestep if timestep is not None else spec.option.timestep)
     dofs = forcing.dofs(model if model is not None else spec.compile())
@@ -269,6 +271,9 @@ def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | 
         act.plugin.name = FORCING_INSTANCE
         act.plugin.active = True
         names.append(act.name)
+        if sensors:
+            spec.add_sensor(name=act.name, type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+                            objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=act.name)
     return names
 
 
