@@ -11,7 +11,7 @@
  *
  * with f0 every other smooth force (qfrc_passive - qfrc_bias + qfrc_applied + the other
  * actuators' forces + xfrc_applied), solved jointly for all forced dofs with the model's own
- * factorization of M (mj_solveM). The free coordinates then obey the reduced equations
+ * factorization of M (M = L' D L, qLD: half solves with mj_solveM2, see evaluate). The free coordinates then obey the reduced equations
  * (7.1.1-7.1.4): this is the same computation as vom_mj/forcing.py's mjcb_control, done in C so
  * that a forced model is self-contained and runs without Python (mujoco.rollout threads,
  * simulate, C programs).
@@ -83,7 +83,9 @@ typedef struct {
   int* other;         /* actuators not bound to this instance */
   int nother;
   mjtNum* rhs;        /* (k + 1) x nv: unit vectors on F, then f0 */
-  mjtNum* sol;        /* (k + 1) x nv: M^-1 rhs */
+  mjtNum* sol;        /* (k + 1) x nv: D^-1/2 L^-T rhs (M = L' D L) */
+  mjtNum* sqrtinvd;   /* nv: D^-1/2 */
+  int* cursor;        /* per coordinate: the last lookup's first knot >= t */
   mjtNum* A;          /* k x k */
   mjtNum* b;          /* k */
   /* one warning per mjData for each kind of trouble */
@@ -106,6 +108,8 @@ static void forcing_free(Forcing* f) {
   free(f->other);
   free(f->rhs);
   free(f->sol);
+  free(f->sqrtinvd);
+  free(f->cursor);
   free(f->A);
   free(f->b);
   free(f);
@@ -286,8 +290,10 @@ static Forcing* forcing_new(const mjModel* m, int instance, char* err, size_t ne
   f->sol = (mjtNum*)calloc((size_t)((k + 1) * nv), sizeof(mjtNum));
   f->A = (mjtNum*)calloc((size_t)(k * k), sizeof(mjtNum));
   f->b = (mjtNum*)calloc((size_t)k, sizeof(mjtNum));
+  f->sqrtinvd = (mjtNum*)calloc((size_t)nv, sizeof(mjtNum));
+  f->cursor = (int*)calloc((size_t)k, sizeof(int));
   if (!f->actuator || !f->outadr || !f->dof || !f->qposadr || !f->first || !f->count ||
-      !f->other || !f->rhs || !f->sol || !f->A || !f->b) {
+      !f->other || !f->rhs || !f->sol || !f->A || !f->b || !f->sqrtinvd || !f->cursor) {
     snprintf(err, nerr, PLUGIN_NAME ": out of memory");
     goto fail;
   }
@@ -423,19 +429,34 @@ fail:
 /* ------------------------------------------------------------------------------------------ */
 /* evaluation */
 
-/* Linear interpolation of column `v` of coordinate j's table at time x (Table.__call__). */
-static double lookup(const Forcing* f, int j, const double* v, double x) {
+/* The first knot of coordinate j with t >= x (numpy searchsorted, side left): the last
+ * answer or one of the next two (stage times only move forward within a run), else bisection. */
+static int first_at_or_after(Forcing* f, int j, double x) {
   int n = f->count[j];
   const double* t = f->t + f->first[j];
-  v += f->first[j];
-  if (n == 1) return v[0];
-  int lo = 0, hi = n;  /* first index with t >= x (numpy searchsorted, side left) */
+  for (int lo = f->cursor[j]; lo <= f->cursor[j] + 2 && lo <= n; lo++) {
+    if ((lo == 0 || t[lo - 1] < x) && (lo == n || t[lo] >= x)) {
+      f->cursor[j] = lo;
+      return lo;
+    }
+  }
+  int lo = 0, hi = n;
   while (lo < hi) {
     int mid = lo + (hi - lo) / 2;
     if (t[mid] < x) lo = mid + 1;
     else hi = mid;
   }
-  int i = lo - 1;
+  f->cursor[j] = lo;
+  return lo;
+}
+
+/* Linear interpolation of column `v` of coordinate j's table at time x (Table.__call__). */
+static double lookup(Forcing* f, int j, const double* v, double x) {
+  int n = f->count[j];
+  const double* t = f->t + f->first[j];
+  v += f->first[j];
+  if (n == 1) return v[0];
+  int i = first_at_or_after(f, j, x) - 1;
   if (i < 0) i = 0;
   if (i > n - 2) i = n - 2;
   double w = (x - t[i]) / (t[i + 1] - t[i]);
@@ -591,12 +612,18 @@ static void evaluate(const mjModel* m, mjData* d, Forcing* f) {
     }
   }
 
-  /* M^-1 [e_F, f0] with the factorization of this stage (qLD, from mj_fwdPosition) */
-  mj_solveM(m, d, f->sol, f->rhs, k + 1);
-  const mjtNum* acc0 = f->sol + k * nv;
+  /* With this stage's factorization M = L' D L (qLD, from mj_fwdPosition), M^-1 = X' X for
+   * X = D^-1/2 L^-T: so (M^-1)_FF = X_F X_F' and (M^-1 f0)_F = X_F (X f0), from one half solve
+   * per right-hand side (mj_solveM2; nearly free for e_F when F are root dofs). */
+  for (int i = 0; i < nv; i++) f->sqrtinvd[i] = sqrt(d->qLDiagInv[i]);
+  mj_solveM2(m, d, f->sol, f->rhs, f->sqrtinvd, k + 1);
+  const mjtNum* z = f->sol + k * nv;
   for (int r = 0; r < k; r++) {
-    for (int c = 0; c < k; c++) f->A[r * k + c] = f->sol[c * nv + f->dof[r]];
-    f->b[r] = lookup(f, r, f->qa, t) - acc0[f->dof[r]];
+    const mjtNum* xr = f->sol + r * nv;
+    for (int c = 0; c <= r; c++) {
+      f->A[r * k + c] = f->A[c * k + r] = mju_dot(xr, f->sol + c * nv, nv);
+    }
+    f->b[r] = lookup(f, r, f->qa, t) - mju_dot(xr, z, nv);
   }
   if (!solve_small(f->A, f->b, k)) {
     set_nan(f, d);
@@ -636,7 +663,10 @@ static void forcing_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_d
   (void)plugin_state;
   (void)instance;
   Forcing* f = (Forcing*)plugin_data;
-  if (f) f->warned_initial = f->warned_range = f->warned_constraint = 0;
+  if (f) {
+    f->warned_initial = f->warned_range = f->warned_constraint = 0;
+    memset(f->cursor, 0, sizeof(int) * (size_t)f->k);
+  }
 }
 
 static void forcing_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
