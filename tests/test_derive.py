@@ -6,6 +6,7 @@ from its printed inputs, the test pins the actual value and the size of the devi
 module docstring of vom_mj.derive).
 """
 
+from itertools import pairwise
 from math import atan, atan2, cos, degrees, radians, sin
 
 import pint
@@ -67,10 +68,10 @@ def _arc_joint_angles(radius, central_angles):
         alpha += psi
         pts.append((radius * (1 - cos(alpha)), radius * sin(alpha)))
     dirs, lens = [0.0], []
-    for (x0, y0), (x1, y1) in zip(pts, pts[1:]):
+    for (x0, y0), (x1, y1) in pairwise(pts):
         dirs.append(atan2(x1 - x0, y1 - y0))
         lens.append(((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5)
-    turns = [b - a for a, b in zip(dirs, dirs[1:])]  # pelvis-upward
+    turns = [b - a for a, b in pairwise(dirs)]  # pelvis-upward
     return lens[::-1], turns[::-1]
 
 
@@ -136,8 +137,8 @@ def test_disc_column_cross_check():
 
 # ---------------------------------------------------------------- muscle tension (Appendix E)
 
-KNEE = dict(a1=si(0.0088, "s/degree"), a2=si(0.87, "ft*lbf/degree"), a3=si(0.105, "1/degree"),
-            arm_ref=si(1.37, "inch"), mmax_ref=si(180, "ft*lbf"))
+KNEE = {"a1": si(0.0088, "s/degree"), "a2": si(0.87, "ft*lbf/degree"), "a3": si(0.105, "1/degree"),
+        "arm_ref": si(1.37, "inch"), "mmax_ref": si(180, "ft*lbf")}
 ARM = si(2, "inch")
 M_NT = si(17.5, "ft*lbf")
 
