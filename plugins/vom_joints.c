@@ -11,6 +11,11 @@
  *            their rates (so RK4 integrates them with the rest of the state) and, when an actuator
  *            <prefix>dissipation is bound too, the dissipated power (its act = dissipated energy, J).
  *            The actuators apply no force of their own.
+ *   sensor   (mjPLUGIN_SENSOR, velocity stage): per joint, each law's moment as the reference
+ *            reports it (physics.Laws.evaluate's JointState.moments), and optionally the joint
+ *            quantities and their rates, in plugin sensors bound to this instance and named
+ *            <prefix>moments_<joint> / <prefix>quantities_<joint> (see SENSORS below). An
+ *            instance with no sensors skips them at once.
  *
  * This is a line-by-line mirror of the Python reference (vom_mj/kinematics.py, vom_mj/laws.py,
  * vom_mj/physics.py Laws.evaluate); keep the two in step. Units SI, angles in radians; body
@@ -50,6 +55,31 @@
 #define NMUSCLE 4
 
 /* ------------------------------------------------------------------------------------------ */
+/* SENSORS: per-joint reports. Joints (report blocks) are joint1..joint<n-1>, nt, nh, ht, length.
+ * A moments_<joint> sensor holds that joint's moments (N m; N for the length) in this order
+ * (the keys of JointState.moments; a muscle whose element is inactive reads 0, where the
+ * reference has no key):
+ *   torso joint  stop twist_stop elastic elastic_twist muscle muscle_twist      (6)
+ *   nt, nh       stop elastic muscle                                            (3)
+ *   ht           twist_stop elastic_twist muscle                                (3)
+ *   length       kelvin muscle                                                  (2)
+ * A quantities_<joint> sensor holds JointState.values then JointState.rates (rad, m; /s):
+ *   torso joint  R Theta psi S, R_dot psi_dot S_dot                             (7)
+ *   nt, nh       R Theta S, R_dot Theta_dot S_dot                               (6)
+ *   ht           psi, psi_dot                                                   (2)
+ *   length       l, l_dot                                                       (2)
+ * Each block of the report buffer is [moments (MOM_SLOTS) | values (VAL_SLOTS) | rates]. */
+enum { KIND_TORSO, KIND_NT, KIND_NH, KIND_HT, KIND_LENGTH };
+enum { SENSE_MOMENTS, SENSE_QUANTITIES };
+#define MOM_SLOTS 6
+#define VAL_SLOTS 4
+#define RATE_SLOTS 3
+#define REPORT_WIDTH (MOM_SLOTS + VAL_SLOTS + RATE_SLOTS)
+static const int kMoments[] = {6, 3, 3, 3, 2};
+static const int kValues[] = {4, 3, 3, 1, 1};
+static const int kRates[] = {3, 3, 3, 1, 1};
+
+/* ------------------------------------------------------------------------------------------ */
 /* configuration */
 
 static const char* const kAttributes[] = {
@@ -76,6 +106,14 @@ typedef struct {
   double k, c;
 } Maxwell;
 
+/* one plugin sensor bound to the instance */
+typedef struct {
+  int adr;               /* sensordata address */
+  int what;              /* SENSE_MOMENTS or SENSE_QUANTITIES */
+  int block;             /* report block: torso joint i-1, then nt, nh, ht, length */
+  int kind;              /* KIND_* of the block */
+} Sensor;
+
 typedef struct {
   int n, nbody;          /* torso elements; bodies = elements then head */
   int* body;             /* body ids (nbody) */
@@ -98,6 +136,9 @@ typedef struct {
   mjtNum* snap;          /* qpos, qvel, act at the cached evaluation */
   mjtNum* rate;          /* act_dot per slot */
   mjtNum power;
+  int nsensor;           /* plugin sensors bound to this instance (0: reports are skipped) */
+  Sensor* sens;
+  mjtNum* report;        /* REPORT_WIDTH per block (n + 3 blocks), cached with the rates */
 } Occupant;
 
 static void occupant_free(Occupant* o) {
@@ -111,6 +152,8 @@ static void occupant_free(Occupant* o) {
   free(o->mus);
   free(o->snap);
   free(o->rate);
+  free(o->sens);
+  free(o->report);
   free(o);
 }
 
@@ -178,19 +221,73 @@ static const char* slot_name(int slot, int njoint, char* buf, size_t nbuf) {
   return buf;
 }
 
+/* config 'n': the number of torso elements, or -1 with a message */
+static int read_n(const mjModel* m, int instance, char* err, size_t nerr) {
+  double nval;
+  if (read_numbers(m, instance, "n", &nval, 1, err, nerr)) return -1;
+  if (!(nval >= 1 && nval <= 1000 && nval == floor(nval))) {
+    snprintf(err, nerr, PLUGIN_NAME ": config 'n' = %g: allowed range is 1..1000 elements", nval);
+    return -1;
+  }
+  return (int)nval;
+}
+
+/* What a sensor name asks for: <prefix>moments_<joint> or <prefix>quantities_<joint>, <joint>
+ * one of joint1..joint<n-1>, nt, nh, ht, length. Returns 0, or -1 with a message in err. */
+static int sensor_target(const char* name, const char* prefix, int n, Sensor* out, char* err,
+                         size_t nerr) {
+  static const char* const neck[] = {"nt", "nh", "ht", "length"};
+  int nj = n - 1;
+  size_t np = strlen(prefix);
+  if (name && !strncmp(name, prefix, np)) {
+    const char* rest = name + np;
+    int ok = 1;
+    if (!strncmp(rest, "moments_", 8)) {
+      out->what = SENSE_MOMENTS;
+      rest += 8;
+    } else if (!strncmp(rest, "quantities_", 11)) {
+      out->what = SENSE_QUANTITIES;
+      rest += 11;
+    } else {
+      ok = 0;
+    }
+    for (int k = 0; ok && k < 4; k++) {
+      if (!strcmp(rest, neck[k])) {
+        out->block = nj + k;
+        out->kind = KIND_NT + k;
+        return 0;
+      }
+    }
+    if (ok && !strncmp(rest, "joint", 5) && rest[5] >= '1' && rest[5] <= '9') {
+      char* end;
+      long i = strtol(rest + 5, &end, 10);
+      if (*end == '\0' && i >= 1 && i <= nj) {
+        out->block = (int)i - 1;
+        out->kind = KIND_TORSO;
+        return 0;
+      }
+    }
+  }
+  char torso[64] = "";
+  if (nj >= 1) snprintf(torso, sizeof(torso), "joint1..joint%d, ", nj);
+  snprintf(err, nerr, PLUGIN_NAME ": sensor '%s': expected the name %smoments_<joint> or "
+           "%squantities_<joint>, <joint> one of %snt, nh, ht, length",
+           name ? name : "(unnamed)", prefix, prefix, torso);
+  return -1;
+}
+
+static int sensor_dim(const Sensor* s) {
+  return s->what == SENSE_MOMENTS ? kMoments[s->kind] : kValues[s->kind] + kRates[s->kind];
+}
+
 static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t nerr) {
   Occupant* o = (Occupant*)calloc(1, sizeof(Occupant));
   if (!o) {
     snprintf(err, nerr, PLUGIN_NAME ": out of memory");
     return NULL;
   }
-  double nval;
-  if (read_numbers(m, instance, "n", &nval, 1, err, nerr)) goto fail;
-  if (!(nval >= 1 && nval <= 1000 && nval == floor(nval))) {
-    snprintf(err, nerr, PLUGIN_NAME ": config 'n' = %g: allowed range is 1..1000 elements", nval);
-    goto fail;
-  }
-  o->n = (int)nval;
+  o->n = read_n(m, instance, err, nerr);
+  if (o->n < 0) goto fail;
   int n = o->n, nj = n - 1, nblk = n + 2;
   o->nbody = n + 1;
   o->body = (int*)calloc((size_t)o->nbody, sizeof(int));
@@ -313,6 +410,32 @@ static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t 
       o->diss_actuator = -1;  /* someone else's accumulator: leave it alone */
     } else {
       o->diss_adr = m->actuator_actadr[o->diss_actuator];
+    }
+  }
+
+  /* plugin sensors bound to this instance (their dimensions were set by vom_nsensordata) */
+  for (int i = 0; i < m->nsensor; i++) {
+    if (m->sensor_type[i] == mjSENS_PLUGIN && m->sensor_plugin[i] == instance) o->nsensor++;
+  }
+  if (o->nsensor) {
+    o->sens = (Sensor*)calloc((size_t)o->nsensor, sizeof(Sensor));
+    o->report = (mjtNum*)calloc((size_t)((n + 3) * REPORT_WIDTH), sizeof(mjtNum));
+    if (!o->sens || !o->report) {
+      snprintf(err, nerr, PLUGIN_NAME ": out of memory");
+      goto fail;
+    }
+    int k = 0;
+    for (int i = 0; i < m->nsensor; i++) {
+      if (m->sensor_type[i] != mjSENS_PLUGIN || m->sensor_plugin[i] != instance) continue;
+      Sensor* s = o->sens + k++;
+      const char* name = mj_id2name(m, mjOBJ_SENSOR, i);
+      if (sensor_target(name, prefix, n, s, err, nerr)) goto fail;
+      if (m->sensor_dim[i] != sensor_dim(s)) {
+        snprintf(err, nerr, PLUGIN_NAME ": sensor '%s' has dimension %d, expected %d", name,
+                 (int)m->sensor_dim[i], sensor_dim(s));
+        goto fail;
+      }
+      s->adr = m->sensor_adr[i];
     }
   }
   return o;
@@ -680,10 +803,20 @@ static void add_q(double* tau, double* fs, const Quantity* q, double moment) {
   }
 }
 
+/* One report block (see SENSORS): moments, values, rates. */
+static void fill(mjtNum* report, int block, const double* mom, int nmom, const double* val,
+                 int nval, const double* rt, int nrate) {
+  mjtNum* b = report + REPORT_WIDTH * block;
+  memcpy(b, mom, sizeof(double) * (size_t)nmom);
+  memcpy(b + MOM_SLOTS, val, sizeof(double) * (size_t)nval);
+  memcpy(b + MOM_SLOTS + VAL_SLOTS, rt, sizeof(double) * (size_t)nrate);
+}
+
 /* All laws at the state in d: adds the generalized force to qfrc (if not NULL), writes the
- * Maxwell rates per slot to rates and returns the dissipated power (W). */
+ * Maxwell rates per slot to rates, the per-joint moments, quantities and rates to report (if
+ * not NULL; see SENSORS) and returns the dissipated power (W). */
 static double evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* qfrc,
-                       mjtNum* rates) {
+                       mjtNum* rates, mjtNum* report) {
   int nv = m->nv, nb = o->nbody, nj = o->n - 1;
   mj_markStack(d);
   mjtNum* jac = mj_stackAllocNum(d, (size_t)(3 * nv * nb));
@@ -735,6 +868,13 @@ static double evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* q
     double ft = muscle(o, act, 2 * i + 1, psidot, rates, &power);
     for (int k = 0; k < 3; k++) tau[k] = tau[k] + fb * r.g[k] + ft * psi.g[k];
 
+    if (report) {
+      const double mom[] = {ms + md, ts + td, es + ed, ws + wd, fb, ft};
+      const double val[] = {r.value, th.value, psi.value, s.value};
+      const double rt[] = {rdot, psidot, sdot};
+      fill(report, i, mom, 6, val, 4, rt, 3);
+    }
+
     if (qfrc) add_pair(qfrc, jac + 3 * nv * i, jac + 3 * nv * (i + 1), tau, nv);
   }
 
@@ -765,7 +905,14 @@ static double evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* q
     double es = spring(j->ebk, sn.value), ed = damper(j->ebc, sdot);
     add_q(tau, fs, &sn, es + ed);
     power += -ed * sdot;
-    add_q(tau, fs, &r, muscle(o, act, slot, rdot, rates, &power));
+    double f = muscle(o, act, slot, rdot, rates, &power);
+    add_q(tau, fs, &r, f);
+    if (report) {
+      const double mom[] = {ms + md, es + ed, f};
+      const double val[] = {r.value, th.value, sn.value};
+      const double rt[] = {rdot, rate(&th, w_rel, s_dot), sdot};
+      fill(report, nj, mom, 3, val, 3, rt, 3);
+    }
   }
 
   /* N-H: R', Theta' of the neck seen from the head; elastic on S' */
@@ -784,7 +931,14 @@ static double evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* q
     double es = spring(j->ebk, sn.value), ed = damper(j->ebc, sdot);
     add_q(tau, fs, &sn, es + ed);
     power += -ed * sdot;
-    add_q(tau, fs, &r, muscle(o, act, slot + 1, rdot, rates, &power));
+    double f = muscle(o, act, slot + 1, rdot, rates, &power);
+    add_q(tau, fs, &r, f);
+    if (report) {
+      const double mom[] = {ms + md, es + ed, f};
+      const double val[] = {r.value, th.value, sn.value};
+      const double rt[] = {rdot, rate(&th, w_rel, s_dot), sdot};
+      fill(report, nj + 1, mom, 3, val, 3, rt, 3);
+    }
   }
 
   /* H-T: head twist relative to the chest */
@@ -800,7 +954,12 @@ static double evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* q
     double ws = spring(j->etk, psi.value - o->psih0), wd = damper(j->etc, psidot);
     add_q(tau, fs, &psi, ws + wd);
     power += -wd * psidot;
-    add_q(tau, fs, &psi, muscle(o, act, slot + 2, psidot, rates, &power));
+    double f = muscle(o, act, slot + 2, psidot, rates, &power);
+    add_q(tau, fs, &psi, f);
+    if (report) {
+      const double mom[] = {ts + td, ws + wd, f};
+      fill(report, nj + 2, mom, 3, &psi.value, 1, &psidot, 1);
+    }
   }
 
   /* neck length: Kelvin element and the pull-only muscle */
@@ -811,7 +970,12 @@ static double evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* q
     double ks = spring(o->nk, ln.value - o->l_eq), kd = damper(o->nc, ldot);
     add_q(tau, fs, &ln, ks + kd);
     power += -kd * ldot;
-    add_q(tau, fs, &ln, muscle(o, act, slot + 3, ldot, rates, &power));
+    double f = muscle(o, act, slot + 3, ldot, rates, &power);
+    add_q(tau, fs, &ln, f);
+    if (report) {
+      const double mom[] = {ks + kd, f};
+      fill(report, nj + 3, mom, 2, &ln.value, 1, &ldot, 1);
+    }
   }
 
   if (qfrc) {
@@ -873,13 +1037,53 @@ static void vom_copy(mjData* dest, const mjModel* m, const mjData* src, int inst
   if (o) o->cache_valid = 0;
 }
 
+/* Dimension of one of this instance's sensors, from its name (called when the model is made:
+ * names and config are in m by then; MuJoCo turns the error into a compile error). */
+static int vom_nsensordata(const mjModel* m, int instance, int sensor_id) {
+  char err[512] = "";
+  int n = read_n(m, instance, err, sizeof(err));
+  const char* prefix = mj_getPluginConfig(m, instance, "prefix");
+  Sensor s;
+  if (n < 0 || sensor_target(mj_id2name(m, mjOBJ_SENSOR, sensor_id), prefix ? prefix : "", n,
+                             &s, err, sizeof(err))) {
+    mju_error("%s", err);
+    return 0;
+  }
+  return sensor_dim(&s);
+}
+
+/* Evaluate unless the cached evaluation is of this state (the rates and, with sensors, the
+ * reports are cached together). */
+static void evaluate_cached(const mjModel* m, mjData* d, Occupant* o) {
+  if (o->cache_valid && same_state(m, d, o->snap)) return;
+  o->power = evaluate(m, d, o, NULL, o->rate, o->nsensor ? o->report : NULL);
+  snapshot(m, d, o->snap);
+  o->cache_valid = 1;
+}
+
 static void vom_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
   Occupant* o = (Occupant*)d->plugin_data[instance];
   if (!o) return;
   if (capability_bit & mjPLUGIN_PASSIVE) {
-    o->power = evaluate(m, d, o, d->qfrc_passive, o->rate);
+    o->power = evaluate(m, d, o, d->qfrc_passive, o->rate, o->nsensor ? o->report : NULL);
     snapshot(m, d, o->snap);
     o->cache_valid = 1;
+  }
+  if ((capability_bit & mjPLUGIN_SENSOR) && o->nsensor) {
+    /* velocity stage: mj_passive has just evaluated this state, so this is a copy */
+    evaluate_cached(m, d, o);
+    for (int i = 0; i < o->nsensor; i++) {
+      const Sensor* s = o->sens + i;
+      const mjtNum* b = o->report + REPORT_WIDTH * s->block;
+      mjtNum* out = d->sensordata + s->adr;
+      if (s->what == SENSE_MOMENTS) {
+        memcpy(out, b, sizeof(mjtNum) * (size_t)kMoments[s->kind]);
+      } else {
+        memcpy(out, b + MOM_SLOTS, sizeof(mjtNum) * (size_t)kValues[s->kind]);
+        memcpy(out + kValues[s->kind], b + MOM_SLOTS + VAL_SLOTS,
+               sizeof(mjtNum) * (size_t)kRates[s->kind]);
+      }
+    }
   }
   if (capability_bit & mjPLUGIN_ACTUATOR) {
     /* the Maxwell actuators carry states only; their forces enter through qfrc_passive */
@@ -893,12 +1097,8 @@ static void vom_compute(const mjModel* m, mjData* d, int instance, int capabilit
 static void vom_act_dot(const mjModel* m, mjData* d, int instance) {
   Occupant* o = (Occupant*)d->plugin_data[instance];
   if (!o) return;
-  if (!(o->cache_valid && same_state(m, d, o->snap))) {
-    /* passive forces were skipped or the state changed since: evaluate again */
-    o->power = evaluate(m, d, o, NULL, o->rate);
-    snapshot(m, d, o->snap);
-    o->cache_valid = 1;
-  }
+  /* passive forces were skipped or the state changed since: evaluate again */
+  evaluate_cached(m, d, o);
   for (int s = 0; s < o->nslot; s++) {
     if (o->mus[s].actuator >= 0) d->act_dot[o->mus[s].adr] = o->rate[s];
   }
@@ -909,7 +1109,11 @@ mjPLUGIN_LIB_INIT(vom_occupant) {
   mjpPlugin plugin;
   mjp_defaultPlugin(&plugin);
   plugin.name = PLUGIN_NAME;
-  plugin.capabilityflags |= mjPLUGIN_PASSIVE | mjPLUGIN_ACTUATOR;
+  plugin.capabilityflags |= mjPLUGIN_PASSIVE | mjPLUGIN_ACTUATOR | mjPLUGIN_SENSOR;
+  /* the moments depend on velocities (dampers) and act (muscles): velocity stage, after
+   * mj_passive has evaluated the same state */
+  plugin.needstage = mjSTAGE_VEL;
+  plugin.nsensordata = vom_nsensordata;
   plugin.nattribute = (int)(sizeof(kAttributes) / sizeof(kAttributes[0]));
   plugin.attributes = kAttributes;
   plugin.nstate = vom_nstate;

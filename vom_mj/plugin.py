@@ -14,6 +14,13 @@ Everything it needs is in the MJCF: plugin config attributes (strings of numbers
 precision: SI, radians) name the occupant's laws, geometry and elastic references, so the emitted
 MJCF is self-contained.
 
+As a sensor plugin (velocity stage) it reports, when asked (`add_plugin(..., sensors=True)` or
+`add_sensors`), each joint's per-law moments exactly as the reference `physics.Laws.evaluate`
+reports them in JointState.moments, and optionally the joint quantities and their rates, in
+sensors `moments_<joint>` and `quantities_<joint>`; `sensor_channels` and `quantity_channels`
+read them back from sensordata (mujoco.rollout records it at every step) under the keys of
+`results.histories`. Without sensors (the default) the instance skips them at once.
+
 Loading the plugin from C (any program linked with the same MuJoCo release):
 
     mj_loadPluginLibrary("/path/to/site-packages/vom_mj/libvom_joints.so");  // once, first
@@ -154,10 +161,13 @@ def config(occ, refs=None) -> dict[str, str]:
     return cfg
 
 
-def add_plugin(spec: mujoco.MjSpec, occ, refs=None) -> mujoco.MjsPlugin:
+def add_plugin(spec: mujoco.MjSpec, occ, refs=None, sensors: bool = False,
+               quantities: bool = False) -> mujoco.MjsPlugin:
     """Configure the plugin on an occupant spec (model.build_spec with forces="plugin"):
     one instance for the whole occupant, a state-only actuator per active Maxwell element
-    (`muscle_<element>`, in model.muscle_elements order) and the `dissipation` accumulator."""
+    (`muscle_<element>`, in model.muscle_elements order) and the `dissipation` accumulator.
+    sensors: also every joint's per-law moment sensor; quantities: also its joint-quantity
+    sensor (add_sensors). Both off by default, so a plain run computes no reports."""
     from .model import muscle_elements
 
     load()
@@ -180,7 +190,118 @@ def add_plugin(spec: mujoco.MjSpec, occ, refs=None) -> mujoco.MjsPlugin:
             act.dyntype = mujoco.mjtDyn.mjDYN_USER
             act.actlimited = True
             act.actrange = [-1e12, 0.0]
+    if sensors or quantities:
+        add_sensors(spec, occ, moments=sensors, quantities=quantities)
     return instance
+
+
+# ---------------------------------------------------------------------------------------------
+# Sensors of vom.occupant: per-joint moments by law, joint quantities and rates
+
+# Per joint kind, in the plugin's order (plugins/vom_joints.c, SENSORS): the laws of
+# JointState.moments, then JointState.values and JointState.rates (physics.Laws.evaluate).
+LAWS = {"torso": ("stop", "twist_stop", "elastic", "elastic_twist", "muscle", "muscle_twist"),
+        "nt": ("stop", "elastic", "muscle"), "nh": ("stop", "elastic", "muscle"),
+        "ht": ("twist_stop", "elastic_twist", "muscle"), "length": ("kelvin", "muscle")}
+VALUES = {"torso": ("R", "Theta", "psi", "S"), "nt": ("R", "Theta", "S"),
+          "nh": ("R", "Theta", "S"), "ht": ("psi",), "length": ("l",)}
+RATES = {"torso": ("R", "psi", "S"), "nt": ("R", "Theta", "S"), "nh": ("R", "Theta", "S"),
+         "ht": ("psi",), "length": ("l",)}
+NECK_JOINTS = ("nt", "nh", "ht", "length")
+_SENSOR_NAME = re.compile(r"^(?P<prefix>.*?)(?P<what>moments|quantities)_"
+                          r"(?P<joint>joint[1-9][0-9]*|nt|nh|ht|length)$")
+
+
+def joint_names(n: int) -> list[str]:
+    """The reported joints of an n-element occupant, in the plugin's order."""
+    return [f"joint{i}" for i in range(1, n)] + list(NECK_JOINTS)
+
+
+def _kind(joint: str) -> str:
+    return joint if joint in NECK_JOINTS else "torso"
+
+
+def _muscle_element(joint: str, law: str) -> str:
+    """The Maxwell element (model.muscle_elements name) behind a muscle law of a joint."""
+    if joint.startswith("joint"):
+        return f"{joint}_{'twist' if law == 'muscle_twist' else 'bending'}"
+    return {"nt": "nt_bending", "nh": "nh_bending", "ht": "ht_twist",
+            "length": "neck_length"}[joint]
+
+
+def add_sensors(spec: mujoco.MjSpec, occ, moments: bool = True,
+                quantities: bool = False) -> list[str]:
+    """Add vom.occupant's sensors to a spec that has the plugin instance (add_plugin): per
+    joint (joint1..joint<n-1>, nt, nh, ht, length) `moments_<joint>` (each law's moment, N m,
+    N for the length, in LAWS order; an inactive muscle reads 0) and, with quantities,
+    `quantities_<joint>` (VALUES then RATES: rad, m, and per second). Velocity stage, so
+    mj_forward computes them and rollout records them at every step. Returns the names."""
+    names = []
+    for joint in joint_names(occ.n):
+        for what, on in (("moments", moments), ("quantities", quantities)):
+            if on:
+                sensor = spec.add_sensor(name=f"{what}_{joint}",
+                                         type=mujoco.mjtSensor.mjSENS_PLUGIN)
+                sensor.plugin.plugin_name = NAME
+                sensor.plugin.name = INSTANCE
+                sensor.plugin.active = True
+                names.append(sensor.name)
+    return names
+
+
+def _sensors(m: mujoco.MjModel, what: str) -> list[tuple[str, str, int]]:
+    """(name prefix, joint, sensordata address) of the model's vom.occupant sensors of one
+    kind ("moments" or "quantities"), recognised by name and dimension."""
+    out = []
+    for i in np.flatnonzero(np.asarray(m.sensor_type) == mujoco.mjtSensor.mjSENS_PLUGIN):
+        found = _SENSOR_NAME.match(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i) or "")
+        if found is None or found["what"] != what:
+            continue
+        kind = _kind(found["joint"])
+        want = len(LAWS[kind]) if what == "moments" else len(VALUES[kind]) + len(RATES[kind])
+        if int(m.sensor_dim[i]) == want:
+            out.append((found["prefix"], found["joint"], int(m.sensor_adr[i])))
+    return out
+
+
+def _rows(m: mujoco.MjModel, sensordata) -> np.ndarray:
+    data = np.asarray(sensordata, dtype=float)
+    if data.ndim not in (1, 2) or data.shape[-1] != m.nsensordata:
+        raise ValueError(f"sensordata has shape {data.shape}; expected (nsensordata,) or "
+                         f"(k, nsensordata) with nsensordata = {m.nsensordata}")
+    return data
+
+
+def sensor_channels(m: mujoco.MjModel, sensordata) -> dict[str, np.ndarray]:
+    """Per-joint, per-law moments from the `moments_<joint>` sensors: '<joint>.M_<law>' (the
+    keys of results.histories) -> value (N m; N for the length) per row of sensordata: shape
+    (k,) for (k, nsensordata), 0-d for one row (nsensordata,). The laws of inactive Maxwell
+    elements are left out, as physics.Laws.evaluate leaves them out. {} without the sensors.
+    A prefixed occupant's keys start with its prefix."""
+    data = _rows(m, sensordata)
+    out: dict[str, np.ndarray] = {}
+    for prefix, joint, adr in _sensors(m, "moments"):
+        for k, law in enumerate(LAWS[_kind(joint)]):
+            if law.startswith("muscle"):
+                act = f"{prefix}muscle_{_muscle_element(joint, law)}"
+                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, act) < 0:
+                    continue  # inactive element: the plugin reads 0, the reference has no key
+            out[f"{prefix}{joint}.M_{law}"] = data[..., adr + k].copy()
+    return out
+
+
+def quantity_channels(m: mujoco.MjModel, sensordata) -> dict[str, np.ndarray]:
+    """Joint quantities '<joint>.<name>' (rad, m) and their rates '<joint>.<name>_dot' (per
+    second) from the `quantities_<joint>` sensors, named as results.histories names them;
+    rows as in sensor_channels."""
+    data = _rows(m, sensordata)
+    out: dict[str, np.ndarray] = {}
+    for prefix, joint, adr in _sensors(m, "quantities"):
+        kind = _kind(joint)
+        keys = [f"{joint}.{q}" for q in VALUES[kind]] + [f"{joint}.{q}_dot" for q in RATES[kind]]
+        for k, key in enumerate(keys):
+            out[prefix + key] = data[..., adr + k].copy()
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
