@@ -429,17 +429,23 @@ class Forcing:
                                f"t = {d.time:.6g} s: " + "; ".join(bad)
                                + " (use Forcing.initial_posture or apply_initial)")
 
-    def initial_posture(self, occ, posture, root: int | None = None) -> state_stage.Posture:
+    def initial_posture(self, occ, posture, root: int | None = None,
+                        model: mujoco.MjModel | None = None,
+                        data: mujoco.MjData | None = None) -> state_stage.Posture:
         """`posture` with the forced coordinates set to their prescribed q(0), qdot(0).
 
         Root angles replace the root element's Euler angles and rates (the other elements keep
         their inertial angles, as in Bowman's coordinates); root x, y, z and their rates
-        translate the whole occupant; neck components replace those of the neck vector."""
+        translate the whole occupant; neck components replace those of the neck vector.
+        model: a compiled model of this occupant's geometry with `root` and the bowman root
+        joint, used for its kinematics only (e.g. vom_mj.simulate.kinematic_model's); None
+        compiles one. data: an MjData of `model` to work in (its state is overwritten)."""
         from . import model as model_stage
 
         root = root if root is not None else (self.element or 1)
-        m = model_stage.build_model(occ, root=root, root_joint="bowman")
-        d = mujoco.MjData(m)
+        m = model if model is not None else model_stage.build_model(occ, root=root,
+                                                                    root_joint="bowman")
+        d = data if data is not None and model is not None else mujoco.MjData(m)
         p = copy.deepcopy(posture)
         p.euler = np.array(p.euler, dtype=float)
         p.euler_rates = np.array(p.euler_rates, dtype=float)
@@ -468,15 +474,23 @@ class Forcing:
             sim.laws.set_references(sim.d)
         self.check_initial(sim.m, sim.d)
 
+    def model_options(self) -> dict:
+        """The tree this forcing needs: {"root": the forced element (if given), "root_joint":
+        "bowman" when root coordinates are forced} (build_spec / Simulation keywords)."""
+        out = {}
+        if self.element is not None:
+            out["root"] = self.element
+        if any(n in ROOT_COORDINATES for n in self.names):
+            out["root_joint"] = "bowman"
+        return out
+
     def simulation(self, occ, posture=None, **kwargs):
         """A Simulation with this forcing: root = element (if given), bowman root joint when
         root coordinates are forced, initial state on the prescription."""
         from .simulate import Simulation
 
-        if self.element is not None:
-            kwargs.setdefault("root", self.element)
-        if any(n in ROOT_COORDINATES for n in self.names):
-            kwargs.setdefault("root_joint", "bowman")
+        for key, value in self.model_options().items():
+            kwargs.setdefault(key, value)
         posture = posture or state_stage.Posture.upright(occ)
         posture = self.initial_posture(occ, posture, root=kwargs.get("root", 1))
         return Simulation(occ, posture, forcing=self, **kwargs)

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import math
+import re
+import threading
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -255,20 +258,55 @@ _ANGLE_MUSCLE = {"a1": "s/rad", "a2": "N*m/rad", "a3": "1/rad", "level": "N*m"}
 _LENGTH_MUSCLE = {"a1": "s/m", "a2": "N/m", "a3": "1/m", "level": "N"}
 
 
+_UNIT_WORD = r"[A-Za-z_%\u00b0\u00b5]+(?:\*\*-?\d+)?"
+_NUMBER_UNIT = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s+"
+                          rf"({_UNIT_WORD}(?:\s*[*/]\s*{_UNIT_WORD})*)\s*\Z")
+
+
+@functools.lru_cache(maxsize=4096)
+def convert(text: str, unit: str) -> float:
+    """The value of a text with its unit ('11.33 in') in `unit`, by pint; a bare number is
+    taken as is. pint's errors propagate (and are not cached).
+
+    Fast and exact: pint converts a multiplicative unit as magnitude * factor (one product), so
+    '<number> <unit>' is float(number) times the unit's factor, which is computed by pint once
+    per unit (pint's parse costs ~0.3-0.7 ms a text; sweeps send a new number every case).
+    Anything else (offset units, expressions) goes through pint whole. Memoized."""
+    simple = _NUMBER_UNIT.match(text)
+    if simple is not None:
+        factor = _unit_factor(simple.group(2), unit)
+        if factor is not None:
+            return float(simple.group(1)) * factor
+    q = ureg.Quantity(text)
+    return float(q.to(unit).magnitude if not isinstance(q, (int, float)) else q)
+
+
+@functools.lru_cache(maxsize=1024)
+def _unit_factor(unit_text: str, unit: str) -> float | None:
+    """pint's factor from `unit_text` to `unit` (None: not a plain multiplicative unit)."""
+    q = ureg.Quantity("1 " + unit_text)
+    if isinstance(q, (int, float)) or q.magnitude != 1 or not q._is_multiplicative:
+        return None
+    return float(q.to(unit).magnitude)
+
+
+@functools.lru_cache(maxsize=256)
+def _dimensionless(unit: str) -> bool:
+    return bool(ureg(unit).dimensionless)
+
+
 def quantity(name: str, text, unit: str) -> float:
     """Parse a value with its unit (e.g. '11.33 in') and return it in `unit` (SI)."""
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ParameterError(f"{name} = {text!r}: expected a number with its unit, like '1.5 {unit}'")
     if isinstance(text, (int, float)):
-        if ureg(unit).dimensionless and unit not in ("rad",):
+        if _dimensionless(unit) and unit not in ("rad",):
             return float(text)
         raise ParameterError(f"{name} = {text!r}: a unit is required (SI unit: {unit})")
     try:
-        q = ureg.Quantity(text)
-        value = q.to(unit).magnitude if not isinstance(q, (int, float)) else float(q)
+        return convert(text, unit)
     except (pint.errors.PintError, ValueError, TypeError, AttributeError) as exc:
         raise ParameterError(f"{name} = {text!r}: cannot read as {unit} ({exc})") from None
-    return float(value)
 
 
 def _coeffs(name: str, values, unit_of) -> list[float]:
@@ -373,9 +411,40 @@ def occupant_from_dict(doc: dict, source: str = "<dict>") -> Occupant:
         raise ParameterError(f"{source}: {exc}") from None
 
 
+_TOML: dict[tuple, dict] = {}
+_TOML_LOCK = threading.Lock()
+
+
+def copy_doc(doc):
+    """A copy of a parsed TOML document (its tables and arrays; the values are immutable)."""
+    if isinstance(doc, dict):
+        return {k: copy_doc(v) for k, v in doc.items()}
+    if isinstance(doc, list):
+        return [copy_doc(v) for v in doc]
+    return doc
+
+
+def read_toml(path: Path) -> dict:
+    """A parsed TOML file, read once per process while the file is unchanged (same path, size
+    and modification time); each call returns its own copy. OSError, TOMLDecodeError and
+    UnicodeDecodeError propagate."""
+    path = Path(path)
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    with _TOML_LOCK:
+        doc = _TOML.get(key)
+    if doc is None:
+        doc = tomllib.loads(path.read_text())
+        with _TOML_LOCK:
+            if len(_TOML) > 64:
+                _TOML.clear()
+            _TOML[key] = doc
+    return copy_doc(doc)
+
+
 def _read_doc(path: Path) -> dict:
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = read_toml(path)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ParameterError(f"{path}: cannot read parameter file ({exc})") from None
     base = doc.pop("base", None)

@@ -33,11 +33,14 @@ Errors in a scenario name the file, the key and what is allowed (ScenarioError).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import math
 import os
+import pickle
 import shutil
 import tempfile
+import threading
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -100,8 +103,7 @@ def _number(where: str, value, unit: str) -> float:
         out = float(value)
     else:
         try:
-            q = ureg.Quantity(value)
-            out = float(q.to(unit).magnitude) if hasattr(q, "to") else float(q)
+            out = params_stage.convert(value, unit)  # pint, memoized
         except (pint.errors.PintError, ValueError, TypeError, AttributeError) as exc:
             raise ScenarioError(f"{where} = {value!r}: cannot read as {unit} ({exc})") from None
     if not math.isfinite(out):
@@ -247,12 +249,71 @@ def occupant_for(doc: dict, base: Path | None, where: str) -> params_stage.Occup
         raise ScenarioError(f"{where}: parameters: a table of dotted keys is required")
     for key, value in _flatten(changes).items():
         _set_path(f"{where}: parameters", odoc, key, value)
-    try:
-        return params_stage.occupant_from_dict(odoc, source=f"{where}: parameters")
-    except ParameterError as exc:
-        text = str(exc)
-        raise ScenarioError(text if text.startswith(where) else f"{where}: parameters: {text}") \
-            from None
+    key = pickle.dumps(odoc)
+    with _CACHE_LOCK:
+        packed = _OCCUPANTS.get(key)
+    if packed is None:
+        try:
+            occ = params_stage.occupant_from_dict(odoc, source=f"{where}: parameters")
+        except ParameterError as exc:
+            text = str(exc)
+            raise ScenarioError(text if text.startswith(where)
+                                else f"{where}: parameters: {text}") from None
+        packed = pickle.dumps(occ)
+        with _CACHE_LOCK:
+            if len(_OCCUPANTS) > 256:
+                _OCCUPANTS.clear()
+            _OCCUPANTS[key] = packed
+    return pickle.loads(packed)  # each caller its own copy (20x faster than deepcopy)
+
+
+# Per-process memos of pure functions of their inputs (bounded; cleared when full): a sweep
+# builds the same occupant and checks the same initial angles for many of its cases.
+_CACHE_LOCK = threading.Lock()
+_OCCUPANTS: dict[bytes, bytes] = {}  # parameter document -> pickled Occupant
+_STOP_CHECKS: dict[bytes, str] = {}
+
+
+_POSTURES: dict[bytes, bytes] = {}
+
+
+def _posture_from_spec(occ, spec, where: str):
+    """vom_mj.initial.posture_from_spec, remembered per occupant and [initial] table (a copy
+    each call)."""
+    key = pickle.dumps((occ, spec, where))
+    with _CACHE_LOCK:
+        packed = _POSTURES.get(key)
+    if packed is None:
+        packed = pickle.dumps(initial_stage.posture_from_spec(occ, spec, where=where))
+        with _CACHE_LOCK:
+            if len(_POSTURES) > 256:
+                _POSTURES.clear()
+            _POSTURES[key] = packed
+    return pickle.loads(packed)
+
+
+def check_inside_stops(occ, posture) -> None:
+    """vom_mj.initial.check_inside_stops, remembered per occupant and initial angles. The check
+    reads the joint angles only, so it runs on the posture at rest (its rates zeroed) and a
+    sweep over speeds (or muscle levels with the same stops...) checks once per posture."""
+    rest = dataclasses.replace(posture, euler_rates=np.zeros_like(posture.euler_rates),
+                               velocity=np.zeros(3), neck_rates=np.zeros(3))
+    key = pickle.dumps((occ, np.asarray(rest.euler, float), np.asarray(rest.position, float),
+                        np.asarray(rest.neck, float)))
+    with _CACHE_LOCK:
+        said = _STOP_CHECKS.get(key)
+    if said is None:
+        try:
+            initial_stage.check_inside_stops(occ, rest)
+            said = ""
+        except initial_stage.InitialConditionError as exc:
+            said = str(exc)
+        with _CACHE_LOCK:
+            if len(_STOP_CHECKS) > 256:
+                _STOP_CHECKS.clear()
+            _STOP_CHECKS[key] = said
+    if said:
+        raise initial_stage.InitialConditionError(said)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -261,54 +322,131 @@ def occupant_for(doc: dict, base: Path | None, where: str) -> params_stage.Occup
 Function = forcing_stage.Function
 
 
+def _remember_last(fn):
+    """fn(t) (a number or an array of times) remembering its last argument and result: the
+    forcing asks for q, qdot, qacc of several coordinates, each through the same surrogate
+    response, at the same time or on the same grid of stage times."""
+    cache = [None]  # (key, times, result), replaced whole so threads never see half of one
+
+    def call(t):
+        if np.ndim(t) == 0:
+            key, times = float(t), None
+        else:
+            times = np.array(t, dtype=float)
+            key = times.shape
+        hit = cache[0]
+        if hit is not None and hit[0] == key and (times is None or np.array_equal(hit[1], times)):
+            return hit[2]
+        out = fn(key if times is None else times)
+        cache[0] = (key, times, out)
+        return out
+
+    return call
+
+
 def _segments(rhs, breaks, horizon):
     """Integrate y'' = rhs(t, y, y') from rest on [0, horizon] (DOP853, rtol 1e-12) with
-    restarts at the input's breakpoints; returns (q, qdot, qacc) callables of t (arrays ok)."""
+    restarts at the input's breakpoints; returns (q, qdot, qacc) callables of t (arrays ok).
+    rhs takes numbers, or arrays of equal shape (numpy expressions: the stage-time grid of a
+    forcing table is evaluated in one call)."""
     from scipy.integrate import solve_ivp
 
     edges = [0.0] + sorted(b for b in breaks if 0.0 < b < horizon) + [horizon]
     sols = []
     y0 = [0.0, 0.0]
     for a, b in itertools.pairwise(edges):
-        s = solve_ivp(lambda t, y: [y[1], rhs(t, y[0], y[1])], (a, b), y0, method="DOP853",
-                      rtol=1e-12, atol=1e-14, dense_output=True)
+        s = solve_ivp(lambda t, y: [y[1], float(rhs(t, y[0], y[1]))], (a, b), y0,
+                      method="DOP853", rtol=1e-12, atol=1e-14, dense_output=True)
         if not s.success:
             raise ScenarioError(f"excitation: integrating the surrogate failed ({s.message})")
         sols.append(s.sol)
         y0 = s.y[:, -1]
     starts = np.array(edges[:-1])
-    last = [None, None]  # the forcing asks for q, qdot, qacc of several coordinates at one t
 
+    @_remember_last
     def state(t):
-        if np.ndim(t) == 0:
-            if last[0] == float(t):
-                return last[1]
-            last[0], last[1] = float(t), None
-            last[1] = state(np.array([float(t)]))[:, 0]
-            return last[1]
-        t = np.asarray(t, dtype=float)
+        """(y, y', y'') at t."""
         flat = np.atleast_1d(t)
         seg = np.clip(np.searchsorted(starts, flat, side="right") - 1, 0, len(sols) - 1)
-        out = np.empty((2, flat.size))
+        out = np.empty((3, flat.size))
         for k in np.unique(seg):
             mask = seg == k
-            out[:, mask] = sols[k](flat[mask])
+            out[:2, mask] = sols[k](flat[mask])
+        out[2] = rhs(flat, out[0], out[1])
+        return out[:, 0] if np.ndim(t) == 0 else out
+
+    return (lambda t: state(t)[0]), (lambda t: state(t)[1]), (lambda t: state(t)[2])
+
+
+def _pulse_response(w: float, zeta: float, dv: float, T: float):
+    """u'' + 2 zeta w u' + w^2 u = -a(t) from rest, a the haversine pulse of `_haversine`
+    ((dv/T)(1 - cos 2 pi t/T) for t < T, then 0), in closed form; returns (u, u', u'')
+    callables of t (arrays ok; u'' from the equation), and u alone for an array of times.
+
+    The pulse part is the particular response to the constant and the cosine plus the free
+    response e^(At) x_h(0) that starts it from rest; after T the free response from x(T).
+    e^(At) = e^(mu t) (cosh(delta t) I + sinh(delta t)/delta (A - mu I)), mu = -zeta w,
+    delta^2 = w^2 (zeta^2 - 1), in the form of each regime (zeta < 1, = 1, > 1), all
+    well-conditioned near zeta = 1. (It equals the DOP853 solution of the same equation at
+    rtol 1e-12 to ~5e-12 relative; tests/test_scenario.py checks it against `_segments`.)"""
+    k = 2 * math.pi / T
+    c = dv / T
+    u_c = -c / (w * w)                          # response to the constant -c
+    amp = c / complex(w * w - k * k, 2 * zeta * w * k)  # to +c cos kt: Re(amp e^{ikt})
+    p_cos, p_sin = amp.real, -amp.imag
+    d2 = w * w * (zeta * zeta - 1.0)
+    mu = -zeta * w
+
+    def free(tau, x0, v0, rate=True):
+        """e^(A tau) (x0, v0), A = [[0, 1], [-w^2, -2 zeta w]] (rate False: its first row)."""
+        if d2 < 0:
+            beta = math.sqrt(-d2)
+            e = np.exp(mu * tau)
+            ch, sh = e * np.cos(beta * tau), e * np.sin(beta * tau) / beta
+        elif d2 > 0:
+            delta = math.sqrt(d2)
+            ep, em = np.exp((mu + delta) * tau), np.exp((mu - delta) * tau)
+            ch, sh = (ep + em) / 2, (ep - em) / (2 * delta)
+        else:
+            e = np.exp(mu * tau)
+            ch, sh = e, e * tau
+        # A - mu I = [[zeta w, 1], [-w^2, -zeta w]]
+        x = ch * x0 + sh * (zeta * w * x0 + v0)
+        return (x, ch * v0 + sh * (-w * w * x0 - zeta * w * v0)) if rate else (x, None)
+
+    x_p0, v_p0 = u_c + p_cos, k * p_sin          # the particular response at t = 0
+
+    def during(t, rate=True):
+        x, v = free(t, -x_p0, -v_p0, rate)
+        ck, sk = np.cos(k * t), np.sin(k * t)
+        u = u_c + p_cos * ck + p_sin * sk + x
+        return (u, -k * p_cos * sk + k * p_sin * ck + v) if rate else (u, None)
+
+    x_T, v_T = (float(a) for a in during(T))
+    acc, _, _ = _haversine(dv, T)
+
+    @_remember_last
+    def state(t):
+        """(u, u', u'') at t."""
+        flat = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.empty((3, flat.size))
+        inside = flat < T
+        out[:2, inside] = during(flat[inside])
+        out[:2, ~inside] = free(flat[~inside] - T, x_T, v_T)
+        out[2] = -2 * zeta * w * out[1] - w * w * out[0] - acc(flat)
+        return out[:, 0] if np.ndim(t) == 0 else out
+
+    def displacement(t):
+        """u alone at an array of times (the same numbers as state's first row)."""
+        t = np.asarray(t, dtype=float)
+        out = np.empty(t.shape)
+        inside = t < T
+        out[inside] = during(t[inside], rate=False)[0]
+        out[~inside] = free(t[~inside] - T, x_T, v_T, rate=False)[0]
         return out
 
-    def q(t):
-        return state(t)[0]
-
-    def qd(t):
-        return state(t)[1]
-
-    def qa(t):
-        y = state(t)
-        tt = np.asarray(t, dtype=float)
-        if tt.ndim == 0:
-            return rhs(float(tt), y[0], y[1])
-        return np.array([rhs(float(x), a, b) for x, a, b in zip(tt, y[0], y[1])])
-
-    return q, qd, qa
+    return ((lambda t: state(t)[0]), (lambda t: state(t)[1]), (lambda t: state(t)[2]),
+            displacement)
 
 
 @dataclass
@@ -351,9 +489,18 @@ def _centre(occ, posture, element: int) -> np.ndarray:
 
 def _relative_head(posture) -> np.ndarray:
     """Head yaw, pitch, roll relative to element 1 of a VOM posture (rad)."""
-    a1 = kin.matrix_from_euler(*posture.euler[0])
-    ah = kin.matrix_from_euler(*posture.euler[-1])
-    return kin.relative_euler(a1, ah)
+    ends = np.array([posture.euler[0], posture.euler[-1]], dtype=float)
+    key = ends.tobytes()
+    hit = _RELATIVE_HEAD.get(key)
+    if hit is None:
+        hit = kin.relative_euler(kin.matrix_from_euler(*ends[0]), kin.matrix_from_euler(*ends[1]))
+        if len(_RELATIVE_HEAD) > 256:
+            _RELATIVE_HEAD.clear()
+        _RELATIVE_HEAD[key] = hit
+    return np.array(hit)
+
+
+_RELATIVE_HEAD: dict[bytes, np.ndarray] = {}
 
 
 def excite_pitch_rebound(scn, table: dict, posture) -> Drive:
@@ -515,35 +662,37 @@ def excite_lateral_pulse(scn, table: dict, posture) -> Drive:
     zeta = _fraction(f"{where}.roll_damping", table.get("roll_damping", 0.5), 0.0, 10.0)
     acc, vel, pos = _haversine(dv, T)
     horizon = max(scn.duration, T + 12.0 / (zeta * w)) + 0.05
-    uq, uqd, uqa = _segments(lambda t, y, yd: -2 * zeta * w * yd - w * w * y - float(acc(t)),
-                             [T], horizon)
+    uq, uqd, uqa, u_grid = _pulse_response(w, zeta, dv, T)
     grid = np.linspace(0.0, horizon, 20001)
-    unit_peak = uq(grid)[np.argmax(np.abs(uq(grid)))]
+    u = u_grid(grid)
+    unit_peak = u[np.argmax(np.abs(u))]
     gain = peak / unit_peak if unit_peak != 0 else 0.0
-    t_peak = float(grid[np.argmax(np.abs(uq(grid)))])
-
-    def phi(t):
-        return gain * uq(t)
-
-    def phid(t):
-        return gain * uqd(t)
-
-    def phia(t):
-        return gain * uqa(t)
+    t_peak = float(grid[np.argmax(np.abs(u))])
 
     x0, y0, z0 = (float(v) for v in posture.position)
+
+    @_remember_last
+    def chest(t):
+        """y, y', y'', z, z', z'', phi, phi', phi'' at t (the three forced coordinates share
+        one evaluation of phi and its sine and cosine)."""
+        t = np.asarray(t, dtype=float)
+        p, pd, pa = gain * uq(t), gain * uqd(t), gain * uqa(t)
+        s, c = np.sin(p), np.cos(p)
+        return (y0 - dv * t + pos(t) + rho * s, -dv + vel(t) + rho * c * pd,
+                acc(t) - rho * s * pd ** 2 + rho * c * pa,
+                z0 + rho * (1 - c), rho * s * pd, rho * c * pd ** 2 + rho * s * pa,
+                p, pd, pa)
+
+    def part(k):
+        return lambda t: chest(t)[k]
+
     coords = {
         "x": x0,
-        "y": Function(lambda t: y0 - dv * np.asarray(t) + pos(t) + rho * np.sin(phi(t)),
-                      lambda t: -dv + vel(t) + rho * np.cos(phi(t)) * phid(t),
-                      lambda t: acc(t) - rho * np.sin(phi(t)) * phid(t) ** 2
-                      + rho * np.cos(phi(t)) * phia(t)),
-        "z": Function(lambda t: z0 + rho * (1 - np.cos(phi(t))),
-                      lambda t: rho * np.sin(phi(t)) * phid(t),
-                      lambda t: rho * np.cos(phi(t)) * phid(t) ** 2 + rho * np.sin(phi(t)) * phia(t)),
+        "y": Function(part(0), part(1), part(2)),
+        "z": Function(part(3), part(4), part(5)),
         "yaw": 0.0,
         "pitch": 0.0,
-        "roll": Function(phi, phid, phia, "torso roll"),
+        "roll": Function(part(6), part(7), part(8), "torso roll"),
     }
     text = (f"lateral haversine pulse, delta-v {dv:.4g} m/s over {T * 1e3:.4g} ms (peak "
             f"{2 * dv / T / 9.80665:.3g} g); torso roll to {math.degrees(peak):.4g} deg at "
@@ -607,8 +756,8 @@ def excite_car_yaw(scn, table: dict, posture) -> Drive:
     zeta = _fraction(f"{where}.belt_damping", table.get("belt_damping", 1.0), 0.0, 10.0)
     psi_c, rate_c, _, t_max = car_yaw(acc1, t_r, acc2)
     horizon = scn.duration + 0.05
-    yq, yqd, yqa = _segments(lambda t, y, yd: w * w * (float(psi_c(t)) - y)
-                             + 2 * zeta * w * (float(rate_c(t)) - yd), [t_r, t_max], horizon)
+    yq, yqd, yqa = _segments(lambda t, y, yd: w * w * (psi_c(t) - y)
+                             + 2 * zeta * w * (rate_c(t) - yd), [t_r, t_max], horizon)
     yaw = Function(yq, yqd, yqa, "torso yaw (car yaw through a belt lag)")
     if not 1 <= element <= scn.occupant.n:
         raise ScenarioError(f"{where}.element = {element}: allowed range is 1..{scn.occupant.n}")
@@ -737,7 +886,7 @@ def load(name_or_path, sets=()) -> Scenario:
     """Read a built-in scenario name or a scenario file, apply --set items, check it."""
     path = resolve(name_or_path)
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = params_stage.read_toml(path)  # parsed once per process while unchanged
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise ScenarioError(f"{path}: cannot read scenario file ({exc})") from None
     doc = apply_sets(doc, sets, where=f"{path}: --set")
@@ -746,7 +895,8 @@ def load(name_or_path, sets=()) -> Scenario:
 
 @dataclass
 class Prepared:
-    """A scenario ready to run: VOM and comparison simulations on their forcings."""
+    """A scenario ready to run: VOM and comparison simulations on their forcings, and VOM's
+    initial posture on the prescription (`posture`; the simulation's, when there is one)."""
 
     scenario: Scenario
     drive: Drive
@@ -754,14 +904,23 @@ class Prepared:
     forcing: forcing_stage.Forcing
     comparison: cmp.ComparisonSimulation | None
     comparison_forcing: forcing_stage.Forcing | None
+    posture: state_stage.Posture | None = None
 
 
-def prepare(scn: Scenario) -> Prepared:
-    """Initial conditions, excitation and both simulations; ScenarioError on bad input."""
+def prepare(scn: Scenario, simulation: bool = True) -> Prepared:
+    """Initial conditions, excitation and both simulations; ScenarioError on bad input.
+
+    simulation=False: the same checks and the initial posture on the prescription, but no
+    Simulation (sim and comparison None), for batch runs that compile their own model
+    (vom_mj.sweep); the posture is computed on a shared compiled model of the occupant's tree
+    (vom_mj.simulate.kinematic_model). The Simulation, when built, tabulates a native forcing
+    up to the scenario's duration, so `run` compiles no second model."""
+    from .simulate import kinematic_data, kinematic_model
+
     where = scn.where
     spec = scn.doc.get("initial", {})
     try:
-        posture = initial_stage.posture_from_spec(scn.occupant, spec, where=f"{where}: initial")
+        posture = _posture_from_spec(scn.occupant, spec, where=f"{where}: initial")
     except initial_stage.InitialConditionError as exc:
         raise ScenarioError(str(exc)) from None
     table = scn.doc["excitation"]
@@ -774,17 +933,26 @@ def prepare(scn: Scenario) -> Prepared:
         drive = EXCITATIONS[table["kind"]](scn, table, posture)
         forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
                                         where=f"{where}: excitation")
-        sim = forcing.simulation(scn.occupant, drive.posture, timestep=scn.timestep)
-        initial_stage.check_inside_stops(scn.occupant, sim.posture)
+        if simulation:
+            sim = forcing.simulation(scn.occupant, drive.posture, timestep=scn.timestep,
+                                     forcing_horizon=scn.duration)
+            posture = sim.posture
+        else:
+            sim = None
+            root = forcing.model_options().get("root", 1)
+            m = kinematic_model(scn.occupant, root=root, root_joint="bowman")
+            posture = forcing.initial_posture(  # on the model initial_posture would build
+                scn.occupant, drive.posture, root=root, model=m, data=kinematic_data(m))
+        check_inside_stops(scn.occupant, posture)
     except (forcing_stage.ForcingError, initial_stage.InitialConditionError) as exc:
         raise ScenarioError(f"{where}: {exc}" if where not in str(exc) else str(exc)) from None
     csim = cforcing = None
-    if scn.comparison and drive.comparison:
+    if simulation and scn.comparison and drive.comparison:
         p = cmp.from_occupant(scn.occupant)
         cforcing = forcing_stage.Forcing(drive.comparison, where=f"{where}: comparison")
         csim = cmp.ComparisonSimulation(p, drive.comparison_posture, timestep=scn.timestep,
                                         forcing=cforcing)
-    return Prepared(scn, drive, sim, forcing, csim, cforcing)
+    return Prepared(scn, drive, sim, forcing, csim, cforcing, posture)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -8,6 +8,7 @@ lost. A run that diverges stops with SimulationDiverged naming the time and the 
 from __future__ import annotations
 
 import contextlib
+import threading
 from dataclasses import dataclass
 
 import mujoco
@@ -176,6 +177,49 @@ class Simulation:
     def set_state(self, qpos, qvel, act, time=0.0) -> None:
         self.d.qpos[:], self.d.qvel[:], self.d.act[:] = qpos, qvel, act
         self.d.time = time
+
+
+_KINEMATIC: dict[bytes, mujoco.MjModel] = {}
+_KINEMATIC_LOCK = threading.Lock()
+
+
+def kinematic_model(occ: Occupant, root: int = 1, root_joint: str = "free") -> mujoco.MjModel:
+    """A compiled reference-path model of the occupant's geometry, shared by every caller with
+    the same geometry, masses, inertias, root and root joint (compiled once per process): for
+    posture and elastic-reference computations (state.apply, physics.References,
+    Forcing.dofs), which read only the tree and its inertias (mj_comPos). Do not step or change
+    it: its laws and actuators are those of the first occupant with this tree."""
+    from dataclasses import fields
+
+    geo = model_stage.geometry(occ)
+    parts = [np.asarray(getattr(geo, f.name), dtype=float).ravel() for f in fields(geo)]
+    parts += [np.array([e.mass, *e.inertia], dtype=float) for e in occ.elements]
+    parts.append(np.array([occ.head.mass, *occ.head.inertia], dtype=float))
+    key = f"{occ.n}|{root}|{root_joint}|".encode() + np.concatenate(parts).tobytes()
+    with _KINEMATIC_LOCK:
+        m = _KINEMATIC.get(key)
+    if m is None:
+        m = model_stage.build_model(occ, root=root, root_joint=root_joint, forces="reference")
+        with _KINEMATIC_LOCK:
+            if len(_KINEMATIC) > 64:
+                _KINEMATIC.clear()
+            _KINEMATIC[key] = m
+    return m
+
+
+_SCRATCH = threading.local()
+
+
+def kinematic_data(m: mujoco.MjModel) -> mujoco.MjData:
+    """This thread's MjData of a kinematic_model (making one costs ~0.4 ms); every user sets
+    the whole state it reads (state.apply resets it first)."""
+    datas = getattr(_SCRATCH, "datas", None)
+    if datas is None or len(datas) > 64:
+        datas = _SCRATCH.datas = {}
+    hit = datas.get(id(m))
+    if hit is None or hit[0] is not m:
+        hit = datas[id(m)] = (m, mujoco.MjData(m))
+    return hit[1]
 
 
 FORCING_PATHS = ("native", "python")

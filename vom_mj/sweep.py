@@ -35,6 +35,7 @@ perturbed posture, no forcing: its cases run natively in the engine plugin, side
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import csv
 import dataclasses
@@ -42,6 +43,7 @@ import itertools
 import json
 import math
 import os
+import pickle
 import tempfile
 import threading
 import time
@@ -383,6 +385,7 @@ class CaseSetup:
     callbacks: Callable[[], contextlib.AbstractContextManager] | None = None
     laws: object = None  # physics.Laws of the case (per-law moments after the run)
     path: str = "plugin"
+    data: mujoco.MjData | None = None  # an MjData of `model` to roll out on (None: make one)
 
 
 SENSOR_PREFIX = "sweep_"
@@ -501,32 +504,17 @@ class FreeRelease:
         return setup_from_occupant(occ, self.posture(occ, v), v["duration"], v["timestep"], path)
 
 
-_GEOMETRY_MODELS: dict[bytes, mujoco.MjModel] = {}
-_STARTS_LOCK = threading.Lock()
-
-
-def _start(occ, posture, root: int, root_joint: str, timestep: float):
-    """(elastic references, qpos, qvel) of a posture, from a reference-path model. These
-    depend on the geometry and the posture only, so the model is compiled once per geometry
-    and shared (read-only) by every case that has it."""
-    from . import model as model_stage
+def _start(occ, posture, root: int, root_joint: str):
+    """(elastic references, qpos, qvel) of a posture, as a Simulation takes them (SPEC §4.3:
+    the posture at t = 0 is the elastic equilibrium). These depend on the tree and the posture
+    only, so they are computed on the model vom_mj.simulate.kinematic_model compiles once per
+    tree and shares (read-only) with every case that has it."""
     from . import state as state_stage
     from .physics import Layout, References
+    from .simulate import kinematic_data, kinematic_model
 
-    geo = model_stage.geometry(occ)
-    parts = [np.asarray(getattr(geo, f.name), dtype=float).ravel()
-             for f in dataclasses.fields(geo)]
-    key = f"{occ.n}|{root}|{root_joint}|".encode() + np.concatenate(parts).tobytes()
-    with _STARTS_LOCK:
-        m = _GEOMETRY_MODELS.get(key)
-    if m is None:
-        m = model_stage.build_model(occ, root=root, root_joint=root_joint, timestep=timestep,
-                                    forces="reference")
-        with _STARTS_LOCK:
-            if len(_GEOMETRY_MODELS) > 64:
-                _GEOMETRY_MODELS.clear()
-            _GEOMETRY_MODELS[key] = m
-    d = mujoco.MjData(m)
+    m = kinematic_model(occ, root=root, root_joint=root_joint)
+    d = kinematic_data(m)
     state_stage.apply(m, d, occ, posture)
     return References.of(m, d, Layout.of(m, occ)), d.qpos.copy(), d.qvel.copy()
 
@@ -555,7 +543,7 @@ def setup_from_occupant(occ, posture, duration: float, timestep: float, path: st
         laws.set_references(d)
         callbacks = laws.install
     elif path == "plugin":
-        refs, qpos, qvel = _start(occ, posture, root, root_joint, timestep)
+        refs, qpos, qvel = _start(occ, posture, root, root_joint)
         spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
                                       forces="plugin", refs=refs)
         add_summary_sensors(spec)
@@ -567,7 +555,7 @@ def setup_from_occupant(occ, posture, duration: float, timestep: float, path: st
         raise ValueError(f"path = {path!r}: allowed values are plugin, reference")
     return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
                      muscles=[name for name, _ in muscle_elements(occ)], callbacks=callbacks,
-                     laws=laws, path=path)
+                     laws=laws, path=path, data=d)
 
 
 class _LazyLaws:
@@ -641,39 +629,55 @@ class LibraryScenario:
         return next(iter(settings), "set"), whole
 
     def setup(self, settings: dict, path: str = "plugin") -> CaseSetup:
-        prep = self.lib.prepare(self.load(settings))
-        scn, sim = prep.scenario, prep.sim
+        # The scenario's checks and initial posture, without its Simulation: the case compiles
+        # its own model (with the summary sensors and the forcing tables) once.
+        from .simulate import kinematic_model
+
+        prep = self.lib.prepare(self.load(settings), simulation=False)
+        scn, occ = prep.scenario, prep.scenario.occupant
+        options = {"root": 1, "root_joint": "free", **prep.forcing.model_options()}
+        refs, qpos, qvel = _start(occ, prep.posture, options["root"], options["root_joint"])
         steps = round(scn.duration / scn.timestep)
-        return setup_from_simulation(sim, prep.forcing, steps, path)
+        return setup_forced(occ, refs, qpos, qvel, prep.forcing, steps, path,
+                            timestep=scn.timestep, joints=kinematic_model(occ, **options),
+                            **options)
 
 
 def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> CaseSetup:
     """A case from a prepared Simulation (its occupant, state, elastic references, forcing):
     the same model rebuilt with the summary sensors, on the plugin or the reference path."""
-    from . import model as model_stage
     from .forcing import root_element
+
+    jid = mujoco.mj_name2id(sim.m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")
+    return setup_forced(sim.occ, sim.laws.refs, sim.d.qpos, sim.d.qvel, forcing, steps, path,
+                        timestep=float(sim.m.opt.timestep), joints=sim.m,
+                        root=root_element(sim.m), root_joint="bowman" if jid >= 0 else "free")
+
+
+def setup_forced(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin", *,
+                 timestep: float, root: int, root_joint: str,
+                 joints: mujoco.MjModel) -> CaseSetup:
+    """A forced case: the occupant's model with the summary sensors (and, on the plugin path,
+    its laws with the elastic references `refs` and the forcing `forcing` in C, tabulated for
+    the nstep + 1 steps rollout takes) at the state qpos, qvel (t = 0, on the prescription).
+    joints: a compiled model with the same joints (the forced dofs are looked up in it)."""
     from .model import muscle_elements
     from .physics import Laws
 
-    occ, refs = sim.occ, sim.laws.refs
-    jid = mujoco.mj_name2id(sim.m, mujoco.mjtObj.mjOBJ_JOINT, "root_x")
-    options = {"root": root_element(sim.m), "root_joint": "bowman" if jid >= 0 else "free",
-               "timestep": float(sim.m.opt.timestep)}
-    spec = model_stage.build_spec(occ, forces="plugin" if path == "plugin" else "reference",
-                                  refs=refs if path == "plugin" else None, **options)
-    add_summary_sensors(spec)
+    options = {"root": root, "root_joint": root_joint, "timestep": timestep}
+    spec = _case_spec(occ, refs if path == "plugin" else None, path, options)
     native = forcing is not None and path == "plugin" and native_forcing()
     if native:
         # vom.forcing after the occupant's actuator plugin; tables cover the nstep + 1 steps.
         from .plugin import add_forcing
 
-        add_forcing(spec, forcing, horizon=(steps + 1) * options["timestep"],
-                    timestep=options["timestep"], model=sim.m)
+        add_forcing(spec, forcing, horizon=(steps + 1) * timestep, timestep=timestep,
+                    model=joints)
     m = spec.compile()
     d = mujoco.MjData(m)
-    if (m.nq, m.nv) != (sim.m.nq, sim.m.nv):
+    if (m.nq, m.nv) != (joints.nq, joints.nv):
         raise RuntimeError("the rebuilt model does not match the simulation's joints")
-    d.qpos[:], d.qvel[:], d.time = sim.d.qpos, sim.d.qvel, 0.0
+    d.qpos[:], d.qvel[:], d.time = qpos, qvel, 0.0
     mujoco.mj_kinematics(m, d)
     laws = Laws(m, occ, refs) if path == "reference" else _LazyLaws(m, occ, refs)
     hooks = []
@@ -693,7 +697,33 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
 
     return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
                      muscles=[name for name, _ in muscle_elements(occ)],
-                     callbacks=callbacks if hooks else None, laws=laws, path=path)
+                     callbacks=callbacks if hooks else None, laws=laws, path=path, data=d)
+
+
+_SPECS: dict[bytes, mujoco.MjSpec] = {}
+_SPECS_LOCK = threading.Lock()
+
+
+def _case_spec(occ, refs, path: str, options: dict) -> mujoco.MjSpec:
+    """A fresh copy of the occupant's spec (model.build_spec: its laws and elastic references
+    in the plugin config on the plugin path) with the summary sensors. Building a spec costs
+    ~1.5 ms in Python and copying one ~0.03 ms, and the cases of a sweep share a few
+    occupants (a muscle level, a stop stiffness), so each distinct one is built once per
+    process; the copy is the case's to extend (forcing) and compile."""
+    from . import model as model_stage
+
+    key = pickle.dumps((occ, refs, path, sorted(options.items())))
+    with _SPECS_LOCK:
+        base = _SPECS.get(key)
+    if base is None:
+        base = model_stage.build_spec(occ, forces="plugin" if path == "plugin" else "reference",
+                                      refs=refs, **options)
+        add_summary_sensors(base)
+        with _SPECS_LOCK:
+            if len(_SPECS) > 64:
+                _SPECS.clear()
+            _SPECS[key] = base
+    return base.copy()
 
 
 def native_forcing() -> bool:
@@ -960,7 +990,7 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
         return _row_failed(sweep, index, setup)
     m = setup.model
     m.opt.disableflags |= _RUN_FLAGS
-    d = mujoco.MjData(m)
+    d = setup.data if setup.data is not None else mujoco.MjData(m)
     _local.warnings = []
     # Python callbacks (the reference laws, forcing through mjcb_control) are process-global
     # hooks bound to one case (run_chunk runs such sweeps one case at a time).
@@ -1023,10 +1053,28 @@ def chunks(sweep: Sweep, start: int = 0) -> Iterator[list[int]]:
 
 
 def run_local(sweep: Sweep, threads: int = 1, path: str = "plugin") -> Iterator[list[dict]]:
-    """Chunks in order in this process, on a pool of `threads` threads."""
-    with ThreadPoolExecutor(threads) as pool:
+    """Chunks in order in this process, their cases on a pool of `threads` threads. The cases
+    are queued a chunk ahead, so a thread that finishes a case starts the next one at once:
+    no barrier at chunk ends, and one case's Python setup overlaps the GIL-free rollouts of
+    others. At most two chunks are in flight (memory does not grow with the sweep)."""
+    adapter = scenario_object(sweep.scenario)
+    hooked = path == "reference" or (hasattr(adapter, "hooked") and adapter.hooked(path))
+    if hooked or threads <= 1:
         for idx in chunks(sweep):
-            yield run_chunk(sweep, idx, threads=threads, path=path, pool=pool)
+            yield run_chunk(sweep, idx, threads=1, path=path)
+        return
+    pool = ThreadPoolExecutor(threads)
+    try:
+        with _capture_warnings():
+            pending: collections.deque = collections.deque()
+            for idx in chunks(sweep):
+                pending.append([pool.submit(run_case, sweep, i, path) for i in idx])
+                if len(pending) > 1:
+                    yield [f.result() for f in pending.popleft()]
+            while pending:
+                yield [f.result() for f in pending.popleft()]
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def run_dask(sweep: Sweep, threads: int = 1, path: str = "plugin", address: str | None = None,
