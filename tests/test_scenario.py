@@ -120,6 +120,89 @@ def test_lateral_pulse_speed_change_and_roll_peak():
     assert roll(0.0)[:2] == (0.0, 0.0)
 
 
+@pytest.mark.parametrize("w, zeta, dv, T", [
+    (14.0, 0.5, 19 * 0.44704, 0.08),       # the side scenario's surrogate
+    (20.0, 0.05, 10.0, 0.07),              # lightly damped
+    (14.0, 1.0, 8.0, 0.06),                # critically damped
+    (14.0, 1.0 + 1e-9, 8.0, 0.06),         # just over: no loss of accuracy near zeta = 1
+    (9.0, 2.5, 6.0, 0.1),                  # overdamped
+])
+def test_pulse_response_matches_the_integrated_equation(w, zeta, dv, T):
+    """The closed-form response of u'' + 2 zeta w u' + w^2 u = -a(t) (haversine a, from rest)
+    against DOP853 at rtol 1e-12 (S._segments) of the same equation, in every damping regime."""
+    acc, _, _ = S._haversine(dv, T)
+    horizon = T + 0.6
+    ref = S._segments(lambda t, y, yd: -2 * zeta * w * yd - w * w * y - acc(t), [T], horizon)
+    closed = S._pulse_response(w, zeta, dv, T)
+    t = np.sort(np.concatenate([np.linspace(0.0, horizon, 4001), [T, T * (1 - 1e-12)]]))
+    for k in range(3):
+        want = ref[k](t)
+        assert np.abs(closed[k](t) - want).max() <= 1e-10 * np.abs(want).max(), k
+        assert closed[k](0.5 * T) == pytest.approx(float(ref[k](0.5 * T)), rel=1e-9)  # scalars
+    assert closed[0](0.0) == 0.0 and closed[1](0.0) == 0.0       # from rest, exactly
+    np.testing.assert_array_equal(closed[3](t), closed[0](t))    # u alone: the same numbers
+    assert np.abs(closed[0](t)).max() > 1e-3 * dv                # a real response
+
+
+def test_unit_texts_convert_as_pint_converts_them():
+    """params.convert reads '<number> <unit>' as the number times pint's factor for the unit:
+    the same double as pint's own conversion, which multiplies the magnitude by that factor."""
+    from vom_mj import params
+
+    rng = np.random.default_rng(4)
+    units = [("mph", "m/s"), ("ms", "s"), ("ft*lbf", "N*m"), ("deg", "rad"), ("in", "m"),
+             ("slug", "kg"), ("ft*lbf/deg", "N*m/rad"), ("lbf*s/in", "N*s/m"),
+             ("ft * lbf / deg**2", "N*m/rad**2"), ("%", "dimensionless")]
+    for unit, si in units:
+        for x in [*rng.uniform(-100.0, 100.0, 50).tolist(), 19, 0.0, 3.5e7, 1e-3]:
+            for text in (f"{x!r} {unit}", f"{x:.4g} {unit}", f"  {x!r}   {unit} "):
+                assert params.convert(text, si) == float(ureg.Quantity(text).to(si).magnitude)
+    # Not a number and a unit: pint reads the whole text, errors included.
+    assert params.convert("1/2 in", "m") == pytest.approx(0.0127, rel=1e-15)
+    assert math.isnan(params.convert("nan mph", "m/s"))
+    for text, si in (("20 degC", "K"), ("4 in*in", "m"), ("5 parsecz", "m")):
+        with pytest.raises(Exception) as mine:
+            params.convert(text, si)
+        with pytest.raises(Exception) as pints:
+            ureg.Quantity(text).to(si)
+        assert type(mine.value) is type(pints.value)
+
+
+def test_loaded_scenarios_are_independent_copies(tmp_path):
+    """Files are parsed once per process and occupants built once per parameter set, but each
+    load gets its own documents and occupant; a file edited in place is read again."""
+    a, b = S.load("side"), S.load("side")
+    a.occupant.nt.muscle_bending.level = 99.0
+    a.occupant.elements[0].mass = 1.0
+    a.doc["excitation"]["delta_v"] = "1 mph"
+    c = S.load("side")
+    for other in (b, c):
+        assert other.occupant.nt.muscle_bending.level != 99.0
+        assert other.occupant.elements[0].mass > 10.0
+        assert other.doc["excitation"]["delta_v"] == "19 mph"
+    path = tmp_path / "s.toml"
+    path.write_text(S.resolve("side").read_text().replace('duration = "150 ms"',
+                                                          'duration = "110 ms"'))
+    assert S.load(path).duration == pytest.approx(0.11)
+    path.write_text(path.read_text().replace('"110 ms"', '"120 ms"'))  # same size, same second
+    assert S.load(path).duration == pytest.approx(0.12)
+
+
+def test_prepare_without_simulation_gives_the_same_start():
+    """prepare(simulation=False) (batch runs) checks the same and starts from the same posture
+    as the Simulation; a posture outside a stop is refused every time (the check is
+    remembered per posture)."""
+    scn = S.load("side", ["duration=0.01", "comparison=false"])
+    full, light = S.prepare(scn), S.prepare(scn, simulation=False)
+    assert light.sim is None and light.comparison is None and full.posture is full.sim.posture
+    for field in ("euler", "euler_rates", "position", "velocity", "neck", "neck_rates"):
+        np.testing.assert_array_equal(getattr(light.posture, field),
+                                      getattr(full.sim.posture, field))
+    for simulation in (True, False, True):
+        with pytest.raises(S.ScenarioError, match="outside a joint stop"):
+            S.prepare(S.load("side", ["initial.neck.R=70.0"]), simulation=simulation)
+
+
 def test_pitch_rebound_closed_form_and_frontal_initial_rates():
     prep = S.prepare(S.load("frontal"))
     notes = prep.drive.notes

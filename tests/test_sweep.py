@@ -437,3 +437,53 @@ def test_native_forcing_matches_the_python_forcing_hook(monkeypatch):
     for key, value in hook.items():
         if isinstance(value, float):
             assert native[key] == pytest.approx(value, rel=1e-10, abs=1e-12), key
+
+
+def test_library_case_setup_is_the_simulations():
+    """A library scenario's case is built without the scenario's Simulation (its checks and
+    posture from prepare(simulation=False), its elastic references and state on a shared
+    kinematic model, one compile with the sensors and the forcing tables), and is the case
+    setup_from_simulation makes from the Simulation: the same state and the same rollout."""
+    lib = pytest.importorskip("vom_mj.scenario")
+    if "side" not in lib.builtin_names():
+        pytest.skip("the side scenario is not there")
+    s = sw.parse_sweep({"scenario": "side", "set": {"duration": 0.01},
+                        "parameters": {"excitation.delta_v": {"values": [17.0], "unit": "mph"},
+                                       "neck.nt.muscle_bending.level":
+                                           {"values": [8.0], "unit": "ft*lbf"}}})
+    adapter = sw.scenario_object("side")
+    prep = lib.prepare(adapter.load(s.settings(0)))
+    steps = round(prep.scenario.duration / prep.scenario.timestep)
+    for path in ("plugin", "reference") if PATH == "plugin" else ("reference",):
+        light = adapter.setup(s.settings(0), path=path)
+        full = sw.setup_from_simulation(prep.sim, prep.forcing, steps, path)
+        np.testing.assert_array_equal(light.state, full.state)
+        assert light.muscles == full.muscles and light.nstep == full.nstep == 100
+        if path == "reference":
+            continue  # its rollout is the hooks' (test_native_forcing_matches_...)
+        runs = []
+        for setup in (light, full):
+            m = setup.model
+            d = setup.data if setup.data is not None else mujoco.MjData(m)
+            runs.append(sw._rollout_here().rollout(m, d, setup.state[None], nstep=steps + 1))
+        np.testing.assert_array_equal(runs[0][0], runs[1][0])
+        np.testing.assert_array_equal(runs[0][1], runs[1][1])
+        assert np.ptp(runs[0][0][0, :, 2]) > 0.05  # root_y: the chest is driven sideways
+
+
+def test_cases_stream_across_chunks_in_order(tmp_path):
+    """run_local queues a chunk ahead on its threads: rows still come in case order, chunk by
+    chunk, and are those of one thread."""
+    lib = pytest.importorskip("vom_mj.scenario")
+    if "side" not in lib.builtin_names():
+        pytest.skip("the side scenario is not there")
+    s = sw.parse_sweep({"scenario": "side", "method": "random", "samples": 7, "seed": 2,
+                        "chunk": 2, "set": {"duration": 0.005}, "moments": "none",
+                        "parameters": {"excitation.delta_v": {"distribution": "uniform",
+                                                              "low": 15.0, "high": 23.0,
+                                                              "unit": "mph"}}})
+    chunks = list(sw.run_local(s, threads=2, path=PATH))
+    assert [[r["case"] for r in c] for c in chunks] == [[0, 1], [2, 3], [4, 5], [6]]
+    one = [r for c in sw.run_local(s, threads=1, path=PATH) for r in c]
+    assert [r for c in chunks for r in c] == one
+    assert all(r["status"] == "ok" for r in one) and len({r["head_alpha_peak"] for r in one}) == 7

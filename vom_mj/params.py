@@ -411,7 +411,7 @@ def occupant_from_dict(doc: dict, source: str = "<dict>") -> Occupant:
         raise ParameterError(f"{source}: {exc}") from None
 
 
-_TOML: dict[tuple, dict] = {}
+_TOML: dict[str, dict] = {}  # file text -> parsed document
 _TOML_LOCK = threading.Lock()
 
 
@@ -425,20 +425,18 @@ def copy_doc(doc):
 
 
 def read_toml(path: Path) -> dict:
-    """A parsed TOML file, read once per process while the file is unchanged (same path, size
-    and modification time); each call returns its own copy. OSError, TOMLDecodeError and
-    UnicodeDecodeError propagate."""
-    path = Path(path)
-    st = path.stat()
-    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    """A parsed TOML file; each call reads the file but parses a text only once per process
+    (sweeps read the same parameter and scenario files for every case) and returns its own
+    copy. OSError, TOMLDecodeError and UnicodeDecodeError propagate."""
+    text = Path(path).read_text()
     with _TOML_LOCK:
-        doc = _TOML.get(key)
+        doc = _TOML.get(text)
     if doc is None:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(text)
         with _TOML_LOCK:
             if len(_TOML) > 64:
                 _TOML.clear()
-            _TOML[key] = doc
+            _TOML[text] = doc
     return copy_doc(doc)
 
 
