@@ -4,16 +4,20 @@
 
 Prints medians of `repeats` runs (each figure says what ran):
 1. one 200 ms side-impact run (scenario `side`, its own step size) in this process with the
-   Python reference laws and with the engine plugin, as the sweep runs it (mujoco.rollout,
-   forced motion through vom_mj.forcing's mjcb_control reading a table at the stage times),
-   their ratio and steps per second; the same for a 200 ms crash without forced motion;
-2. the same 200 ms crash free of forced motion (built-in sweep scenario `free`, same step),
-   plugin laws only, rolled out natively (mujoco.rollout): wall time per crash;
-3. sweep throughput (crashes per second) of 200 ms `free` and `side` crashes with 1 and 2
-   threads (side: forced natively by vom.forcing where the plugin has it, else through the
-   Python hook one case at a time);
-4. peak memory (RSS) of one run, and RSS after 100 and after `cases` cases of one sweep
-   (the sweep streams rows to disk: memory must not grow with the number of cases).
+   Python reference laws and with the engine plugin, as the sweep runs it (mujoco.rollout with
+   the sweep's run flags; forced motion in C by vom.forcing on the plugin path, through
+   vom_mj.forcing's mjcb_control reading a stage-time table on the reference path), their
+   ratio and steps per second; the same for a 200 ms crash without forced motion;
+2. one 200 ms crash free of forced motion (built-in sweep scenario `free`, same step), plugin
+   laws only, rolled out natively: wall time per crash; and one side case of the example
+   sweep examples/sweeps/side-200.toml as a sweep thread runs it: its Python setup (scenario,
+   excitation, initial state, model with the forcing tables), its rollout, the whole case;
+3. sweep throughput (crashes per second, the whole pipeline: build, roll out, summarise, write
+   the table) with 1 and 2 threads: 200 ms `free` crashes, 200 ms `side` crashes (a random
+   delta-v), and the example sweep examples/sweeps/side-200.toml (200 cases of 150 ms);
+4. RSS after 100 and after `cases` cases of one streamed sweep: the example side sweep
+   resampled to `cases` cases (memory must not grow with the number of cases), and that
+   run's throughput.
 The floors of issue 4 on a 2-core machine: plugin >= 5x reference; one 200 ms crash <= 50 ms;
 >= 40 crashes/s on 2 threads. Other work on the machine slows every figure: the load average
 is printed at the start and the end.
@@ -23,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import os
 import resource
 import statistics
@@ -39,6 +44,7 @@ from vom_mj import scenario as scenario_lib
 from vom_mj import sweep as sw
 
 DURATION = 0.2
+EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "sweeps" / "side-200.toml"
 
 
 def rss_mb() -> float:
@@ -86,8 +92,10 @@ def one_run(path: str):
 
 
 def rollout_case(setup: sw.CaseSetup):
-    """A callable that rolls the case out once on this thread (its hooks installed)."""
+    """A callable that rolls the case out once on this thread (its hooks installed), with the
+    run flags sweep.run_case sets."""
     roller = mujoco.rollout.Rollout(nthread=0)
+    setup.model.opt.disableflags |= sw._RUN_FLAGS
     data = mujoco.MjData(setup.model)
 
     def run():
@@ -138,23 +146,49 @@ def throughput(sweep: sw.Sweep, threads: int, repeats: int) -> tuple[float, list
     return sweep.size / med, [sweep.size / t for t in times]
 
 
-def memory_sweep(cases: int, threads: int) -> dict[str, float]:
-    """RSS after 100 and after `cases` cases of one streamed sweep."""
-    sweep = sweep_of("free", cases)
+def memory_sweep(sweep: sw.Sweep, threads: int) -> dict[str, float]:
+    """RSS after 100 and after all cases of one streamed sweep, and its throughput."""
     marks = {}
     with tempfile.TemporaryDirectory() as tmp:
         writer = sw.TableWriter(Path(tmp) / "t.csv")
         done = 0
+        t0 = time.perf_counter()
         with sw._capture_warnings():
             for rows in sw.run_local(sweep, threads=threads):
                 writer.write(rows)
                 done += len(rows)
                 if done >= 100 and "after_100" not in marks:
                     marks["after_100"] = rss_mb()
-        marks[f"after_{cases}"] = rss_mb()
+        marks["rate"] = done / (time.perf_counter() - t0)
+        marks["after_all"] = rss_mb()
         writer.close()
+        assert writer.failed == 0, f"{writer.failed} cases failed"
     marks["peak"] = peak_rss_mb()
     return marks
+
+
+def example_case_costs(sweep: sw.Sweep, cases: int) -> dict[str, float]:
+    """Medians over `cases` cases of the example sweep (each case new: its own delta-v and
+    pulse) of the Python setup, the rollout and the whole case (sweep.run_case), one thread."""
+    adapter = sw.scenario_object(sweep.scenario)
+    for i in range(3):  # warm: files parsed, the occupants' specs built
+        sw.run_case(sweep, i)
+    setup_t, roll_t, case_t = [], [], []
+    for i in range(3, 3 + cases):
+        t0 = time.perf_counter()
+        setup = adapter.setup(sweep.settings(i))
+        setup_t.append(time.perf_counter() - t0)
+        roll = rollout_case(setup)
+        t0 = time.perf_counter()
+        roll()
+        roll_t.append(time.perf_counter() - t0)
+    for i in range(3 + cases, 3 + 2 * cases):
+        t0 = time.perf_counter()
+        row = sw.run_case(sweep, i)
+        case_t.append(time.perf_counter() - t0)
+        assert row["status"] == "ok", row["reason"]
+    return {"setup": statistics.median(setup_t), "rollout": statistics.median(roll_t),
+            "case": statistics.median(case_t), "nstep": setup.nstep}
 
 
 def main() -> int:
@@ -217,6 +251,15 @@ def main() -> int:
     print(f"\n2. free-motion crash ({setup.nstep} steps, plugin laws, mujoco.rollout, "
           f"1 thread): {t_native * 1e3:.1f} ms per crash ({setup.nstep / t_native:.0f} "
           "steps/s)   (floor <= 50 ms)")
+    print(f"   side 200 ms crash, plugin laws and forcing in C (section 1): "
+          f"{t['plugin'] * 1e3:.1f} ms per crash   (floor <= 50 ms)")
+    example = sw.load_sweep(EXAMPLE)
+    k = 10 if args.quick else max(20, 4 * r)
+    c = example_case_costs(example, k)
+    print(f"   one case of {EXAMPLE.relative_to(EXAMPLE.parents[2])} ({c['nstep']} steps, its "
+          f"own delta-v, pulse, muscle levels), 1 thread, medians of {k} cases: Python setup "
+          f"{c['setup'] * 1e3:.1f} ms, rollout {c['rollout'] * 1e3:.1f} ms, whole case "
+          f"(setup, rollout, summary) {c['case'] * 1e3:.1f} ms")
 
     # 3. Sweep throughput.
     n = 40 if args.quick else 100
@@ -227,20 +270,28 @@ def main() -> int:
         print(f"   free, {threads} thread{'s' if threads > 1 else ' '}: {rate:6.1f} crashes/s  "
               f"(runs: {', '.join(f'{x:.1f}' for x in rates)})"
               + ("   (floor >= 40 on 2 threads)" if threads == 2 else ""))
-    side_n = 10 if args.quick else 40
+    side_n = 20 if args.quick else 100
     forced = "native" if sw.native_forcing() else "by the Python hook, one case at a time"
     for threads in (1, 2):
         rate, rates = throughput(sweep_of("side", side_n), threads, r)
         plural = "s" if threads > 1 else " "
         print(f"   side ({side_n} cases, forcing {forced}), {threads} thread{plural}: "
               f"{rate:6.1f} crashes/s  (runs: {', '.join(f'{x:.1f}' for x in rates)})")
+    ex = dataclasses.replace(example, samples=40) if args.quick else example
+    for threads in (1, 2):
+        rate, rates = throughput(ex, threads, r)
+        plural = "s" if threads > 1 else " "
+        print(f"   {EXAMPLE.name} ({ex.size} cases of 150 ms), {threads} thread{plural}: "
+              f"{rate:6.1f} crashes/s  (runs: {', '.join(f'{x:.1f}' for x in rates)})"
+              + ("   (floor >= 40 on 2 threads)" if threads == 2 else ""))
 
     # 4. Memory of a long sweep.
     cases = 200 if args.quick else args.cases
-    marks = memory_sweep(cases, threads=2)
-    print(f"\n4. RSS during one {cases}-case sweep (2 threads): after 100 cases "
-          f"{marks['after_100']:.0f} MB, after {cases} cases {marks[f'after_{cases}']:.0f} MB; "
-          f"peak RSS of this process {marks['peak']:.0f} MB")
+    marks = memory_sweep(dataclasses.replace(example, samples=cases), threads=2)
+    print(f"\n4. RSS during one {cases}-case sweep ({EXAMPLE.name} resampled to {cases} cases, "
+          f"2 threads): after 100 cases {marks['after_100']:.0f} MB, after {cases} cases "
+          f"{marks['after_all']:.0f} MB; peak RSS of this process {marks['peak']:.0f} MB; "
+          f"that run: {marks['rate']:.1f} crashes/s")
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -57,7 +57,7 @@ from . import kinematics as kin
 from . import model as model_stage
 from . import params as params_stage
 from . import state as state_stage
-from .params import ParameterError, ureg
+from .params import ParameterError
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 TOP_KEYS = {"name", "title", "section", "source", "occupant", "duration", "timestep",

@@ -28,9 +28,17 @@ choice (values). Random case i draws from numpy's PCG64 seeded with (seed, i), s
 inputs do not depend on the engine, the threads or how cases are grouped. With `unit`, a
 number x reaches the scenario as the text "x unit"; the table column is 'in.<key> (<unit>)'.
 
-Scenarios: those of vom_mj.scenario (forced motion; the forcing is a Python mjcb_control, so
-their cases run one at a time), and the built-in `free` (the default occupant released from a
-perturbed posture, no forcing: its cases run natively in the engine plugin, side by side).
+Scenarios: those of vom_mj.scenario (forced motion: in C by the plugin vom.forcing, so their
+cases run side by side; through the Python mjcb_control one at a time where the plugin lacks
+it or on the reference path), and the built-in `free` (the default occupant released from a
+perturbed posture, no forcing).
+
+Speed: a case is its rollout (C, GIL released) plus ~10 ms of Python setup (scenario,
+excitation, initial state, one model compile with the forcing tables). The setup reuses what
+cases share (parsed files, pint conversions, occupants, initial postures, stop checks, the
+occupant's spec and a kinematic model, per process and bounded), and run_local keeps every
+thread busy across chunks, so on 2 cores the threads overlap one case's setup with another's
+rollout (scripts/bench.py).
 """
 
 from __future__ import annotations
@@ -587,8 +595,9 @@ class LibraryScenario:
     its `--set` keys (scenario keys such as duration or excitation.delta_v, or occupant
     parameters such as neck.nt.muscle_bending.level, with units as text: "16 ft*lbf").
 
-    Forced motion runs through vom_mj.forcing's Python mjcb_control at every RK4 stage, so
-    forced cases take turns on the GIL (see run_case); the laws run in the plugin."""
+    On the plugin path the laws and the forced motion run in C (vom.occupant, vom.forcing:
+    no Python callback, so cases run side by side); without vom.forcing, or on the reference
+    path, the forcing is vom_mj.forcing's mjcb_control and cases take turns (see run_case)."""
 
     def hooked(self, path: str) -> bool:
         """Every library scenario is forced: natively on the plugin path when the plugin has
