@@ -92,14 +92,16 @@ def one_run(path: str):
 
 
 def rollout_case(setup: sw.CaseSetup):
-    """A callable that rolls the case out once on this thread (its hooks installed), with the
-    run flags sweep.run_case sets."""
+    """A callable that rolls the case out once on this thread (its hooks installed) as a
+    sweep does: sweep.run_case's run flags, MuJoCo's diagnostic timers off
+    (sweep.engine_timers_off)."""
     roller = mujoco.rollout.Rollout(nthread=0)
     setup.model.opt.disableflags |= sw._RUN_FLAGS
     data = mujoco.MjData(setup.model)
 
     def run():
-        with setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext():
+        with sw.engine_timers_off(), \
+                setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext():
             roller.rollout(setup.model, data, setup.state[None], nstep=setup.nstep)
 
     return run
@@ -171,6 +173,11 @@ def example_case_costs(sweep: sw.Sweep, cases: int) -> dict[str, float]:
     """Medians over `cases` cases of the example sweep (each case new: its own delta-v and
     pulse) of the Python setup, the rollout and the whole case (sweep.run_case), one thread."""
     adapter = sw.scenario_object(sweep.scenario)
+    with sw.engine_timers_off():
+        return _example_case_costs(sweep, cases, adapter)
+
+
+def _example_case_costs(sweep, cases, adapter):
     for i in range(3):  # warm: files parsed, the occupants' specs built
         sw.run_case(sweep, i)
     setup_t, roll_t, case_t = [], [], []
@@ -243,8 +250,11 @@ def main() -> int:
     data = mujoco.MjData(setup.model)
     roller = mujoco.rollout.Rollout(nthread=0)
 
+    setup.model.opt.disableflags |= sw._RUN_FLAGS
+
     def native():
-        roller.rollout(setup.model, data, setup.state[None], nstep=setup.nstep)
+        with sw.engine_timers_off():
+            roller.rollout(setup.model, data, setup.state[None], nstep=setup.nstep)
 
     native()
     t_native, _ = median_time(native, r)

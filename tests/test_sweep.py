@@ -487,3 +487,30 @@ def test_cases_stream_across_chunks_in_order(tmp_path):
     one = [r for c in sw.run_local(s, threads=1, path=PATH) for r in c]
     assert [r for c in chunks for r in c] == one
     assert all(r["status"] == "ok" for r in one) and len({r["head_alpha_peak"] for r in one}) == 7
+
+
+def test_engine_timers_off_changes_no_number_and_is_undone():
+    """Sweeps run with MuJoCo's diagnostic timers off (the bindings' clock as mjcb_time costs
+    ~12% of a crash): inside the block the engine has no timer callback, nested blocks keep it
+    off, the clock comes back after, and a rollout gives the same states and sensors."""
+    ptr = sw._mjcb_time()
+    if ptr is None:
+        pytest.skip("mjcb_time not found in libmujoco")
+    before = ptr.value
+    s = sw.parse_sweep(doc(set={"duration": 0.01}, parameters={"head_roll_rate":
+                                                               {"values": [60.0]}}))
+    setup = sw.scenario_object("free").setup(s.settings(0), path=PATH)
+    m = setup.model
+    m.opt.disableflags |= sw._RUN_FLAGS
+    runs = [sw._rollout_here().rollout(m, mujoco.MjData(m), setup.state[None], nstep=50)]
+    with sw.engine_timers_off():
+        assert not ptr.value
+        with sw.engine_timers_off():
+            assert not ptr.value
+        assert not ptr.value
+        d = mujoco.MjData(m)
+        runs.append(sw._rollout_here().rollout(m, d, setup.state[None], nstep=50))
+        assert d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration == 0.0
+    assert ptr.value == before
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
