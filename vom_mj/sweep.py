@@ -555,6 +555,7 @@ def setup_from_occupant(occ, posture, duration: float, timestep: float, path: st
         spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
                                       forces="plugin", refs=refs)
         add_summary_sensors(spec)
+        _add_moment_sensors(spec, occ)
         m = spec.compile()
         d = mujoco.MjData(m)
         d.qpos[:], d.qvel[:] = qpos, qvel  # same joints as the reference-path model
@@ -728,11 +729,21 @@ def _case_spec(occ, refs, path: str, options: dict) -> mujoco.MjSpec:
         base = model_stage.build_spec(occ, forces="plugin" if path == "plugin" else "reference",
                                       refs=refs, **options)
         add_summary_sensors(base)
+        if path == "plugin":
+            _add_moment_sensors(base, occ)
         with _SPECS_LOCK:
             if len(_SPECS) > 64:
                 _SPECS.clear()
             _SPECS[key] = base
     return base.copy()
+
+
+def _add_moment_sensors(spec: mujoco.MjSpec, occ) -> None:
+    """The engine plugin's per-law moment sensors, so plugin-path cases report peak moments
+    natively (about 1% of a step; see plugins/README.md)."""
+    from .plugin import add_sensors
+
+    add_sensors(spec, occ)
 
 
 def native_forcing() -> bool:
