@@ -43,7 +43,7 @@ from . import kinematics as kin
 from . import laws
 from .model import IN
 from .params import Occupant, ureg
-from .simulate import SimulationDiverged, Trajectory
+from .simulate import Trajectory, integrate
 
 ROOT_COORDS = ("x", "y", "z", "yaw", "pitch", "roll")
 NECK_AXES = ("yaw", "pitch", "roll")
@@ -307,25 +307,9 @@ class ComparisonSimulation:
         """Integrate for `duration` s from the current state; record every step."""
         if not duration > 0:
             raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
-        m, d = self.m, self.d
-        steps = round(duration / m.opt.timestep)
-        t = np.empty(steps + 1)
-        qpos = np.empty((steps + 1, m.nq))
-        qvel = np.empty((steps + 1, m.nv))
-        act = np.empty((steps + 1, m.na))
         with self.installed():
-            mujoco.mj_forward(m, d)
-            t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
-            for k in range(1, steps + 1):
-                mujoco.mj_step(m, d)
-                if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not np.all(
-                        np.isfinite(d.qvel)):
-                    raise SimulationDiverged(float(t[k - 1]), "non-finite acceleration or state "
-                                             "(comparison model)")
-                t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
-                if progress is not None:
-                    progress(1)
-        return Trajectory(t, qpos, qvel, act)
+            return integrate(self.m, self.d, round(duration / self.m.opt.timestep), progress,
+                             what="comparison model")
 
     def set_state(self, qpos, qvel, act, time=0.0) -> None:
         self.d.qpos[:], self.d.qvel[:], self.d.act[:] = qpos, qvel, act

@@ -230,51 +230,32 @@ class Laws:
             tau = tau + moment * q.g
             fs = fs + moment * q.gs
 
-        # N-T: R, Theta from the neck vector; elastic on S.
-        r = kin.nt_bending(s_vec)
-        th = kin.nt_heading(s_vec)
-        sn = kin.nt_elastic(s_vec, refs.s0)
-        rdot, sdot_ = r.rate(w_rel, s_dot), sn.rate(w_rel, s_dot)
-        js = JointState("nt", {"R": r.value, "Theta": th.value, "S": sn.value},
-                        {"R": rdot, "Theta": th.rate(w_rel, s_dot), "S": sdot_})
-        ms, fp, md, v = laws.bending_stop(r.value, th.value, rdot, occ.nt.stop_front,
-                                          occ.nt.stop_back, occ.nt.stop_side,
-                                          occ.nt.stop_bending_k, occ.nt.stop_bending_c, occ.nt.ramp)
-        js.moments["stop"], js.energy["stop"] = ms + md, v
-        add(r, ms + md)
-        add(th, -ms * fp)
-        power += -md * rdot
-        me, p = self._elastic(js, "elastic", occ.nt.elastic_bending_k, occ.nt.elastic_bending_c,
-                              sn.value, sdot_)
-        add(sn, me)
-        power += p
-        f, p = self._muscle(js, "nt_bending", rdot, act)
-        add(r, f)
-        power += p
-        joints.append(js)
+        def bending_joint(name, block: Joint, r, th, sn) -> float:
+            """N-T or N-H: stop cone on (R, Theta), elastic on S, muscle on R; its power."""
+            rdot, sdot_ = r.rate(w_rel, s_dot), sn.rate(w_rel, s_dot)
+            js = JointState(name, {"R": r.value, "Theta": th.value, "S": sn.value},
+                            {"R": rdot, "Theta": th.rate(w_rel, s_dot), "S": sdot_})
+            ms, fp, md, v = laws.bending_stop(r.value, th.value, rdot, block.stop_front,
+                                              block.stop_back, block.stop_side,
+                                              block.stop_bending_k, block.stop_bending_c,
+                                              block.ramp)
+            js.moments["stop"], js.energy["stop"] = ms + md, v
+            add(r, ms + md)
+            add(th, -ms * fp)
+            me, p_el = self._elastic(js, "elastic", block.elastic_bending_k,
+                                     block.elastic_bending_c, sn.value, sdot_)
+            add(sn, me)
+            f, p_mu = self._muscle(js, f"{name}_bending", rdot, act)
+            add(r, f)
+            joints.append(js)
+            return -md * rdot + p_el + p_mu
 
+        # N-T: R, Theta from the neck vector; elastic on S.
+        power += bending_joint("nt", occ.nt, kin.nt_bending(s_vec), kin.nt_heading(s_vec),
+                               kin.nt_elastic(s_vec, refs.s0))
         # N-H: R', Theta' of the neck seen from the head; elastic on S'.
-        r = kin.nh_bending(h, c1, s_vec)
-        th = kin.nh_heading(h, c1, s_vec)
-        sn = kin.nh_elastic(h, c1, s_vec, refs.c0)
-        rdot, sdot_ = r.rate(w_rel, s_dot), sn.rate(w_rel, s_dot)
-        js = JointState("nh", {"R": r.value, "Theta": th.value, "S": sn.value},
-                        {"R": rdot, "Theta": th.rate(w_rel, s_dot), "S": sdot_})
-        ms, fp, md, v = laws.bending_stop(r.value, th.value, rdot, occ.nh.stop_front,
-                                          occ.nh.stop_back, occ.nh.stop_side,
-                                          occ.nh.stop_bending_k, occ.nh.stop_bending_c, occ.nh.ramp)
-        js.moments["stop"], js.energy["stop"] = ms + md, v
-        add(r, ms + md)
-        add(th, -ms * fp)
-        power += -md * rdot
-        me, p = self._elastic(js, "elastic", occ.nh.elastic_bending_k, occ.nh.elastic_bending_c,
-                              sn.value, sdot_)
-        add(sn, me)
-        power += p
-        f, p = self._muscle(js, "nh_bending", rdot, act)
-        add(r, f)
-        power += p
-        joints.append(js)
+        power += bending_joint("nh", occ.nh, kin.nh_bending(h, c1, s_vec),
+                               kin.nh_heading(h, c1, s_vec), kin.nh_elastic(h, c1, s_vec, refs.c0))
 
         # H-T: head twist relative to the chest.
         psi = kin.head_twist(h, c1)

@@ -61,6 +61,31 @@ class _PluginLaws(Laws):
         yield self
 
 
+def integrate(m: mujoco.MjModel, d: mujoco.MjData, steps: int, progress=None,
+              what: str = "") -> Trajectory:
+    """Take `steps` RK4 steps from the state in d (callbacks already installed), recording the
+    state before the first and after every step; stop with SimulationDiverged on a non-finite
+    or runaway state. `what` names the model in that message."""
+    t = np.empty(steps + 1)
+    qpos = np.empty((steps + 1, m.nq))
+    qvel = np.empty((steps + 1, m.nv))
+    act = np.empty((steps + 1, m.na))
+    suffix = f" ({what})" if what else ""
+    mujoco.mj_forward(m, d)
+    t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
+    for k in range(1, steps + 1):
+        mujoco.mj_step(m, d)
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not (
+                np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
+            raise SimulationDiverged(float(t[k - 1]), "non-finite acceleration or state" + suffix)
+        if np.max(np.abs(d.qvel)) > 1e5:
+            raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5" + suffix)
+        t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
+        if progress is not None:
+            progress(1)
+    return Trajectory(t, qpos, qvel, act)
+
+
 class Simulation:
     """One occupant on one compiled model, its laws and its data.
 
@@ -153,26 +178,8 @@ class Simulation:
         if not duration > 0:
             raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
         self._cover(self.d.time + round(duration / self.m.opt.timestep) * self.m.opt.timestep)
-        m, d = self.m, self.d
-        steps = round(duration / m.opt.timestep)
-        t = np.empty(steps + 1)
-        qpos = np.empty((steps + 1, m.nq))
-        qvel = np.empty((steps + 1, m.nv))
-        act = np.empty((steps + 1, m.na))
         with self.installed():
-            mujoco.mj_forward(m, d)
-            t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
-            for k in range(1, steps + 1):
-                mujoco.mj_step(m, d)
-                if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not (
-                        np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
-                    raise SimulationDiverged(float(t[k - 1]), "non-finite acceleration or state")
-                if np.max(np.abs(d.qvel)) > 1e5:
-                    raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5")
-                t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
-                if progress is not None:
-                    progress(1)
-        return Trajectory(t, qpos, qvel, act)
+            return integrate(self.m, self.d, round(duration / self.m.opt.timestep), progress)
 
     def set_state(self, qpos, qvel, act, time=0.0) -> None:
         self.d.qpos[:], self.d.qvel[:], self.d.act[:] = qpos, qvel, act
