@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from . import kinematics as kin
 from .params import Occupant
@@ -45,15 +44,17 @@ class Posture:
                    neck=np.array([occ.neck.l_eq, 0.0, 0.0]))
 
 
-def _mj_rotation(euler) -> np.ndarray:
-    """MuJoCo body rotation (xmat) for Bowman Euler angles."""
-    a = kin.matrix_from_euler(*euler)
+def _mj_rotation(a: np.ndarray) -> np.ndarray:
+    """MuJoCo body rotation (xmat) of the body whose Bowman matrix A_b is `a`."""
     return kin.C @ a.T @ kin.C
 
 
 def _quat(r: np.ndarray) -> np.ndarray:
-    x, y, z, w = Rotation.from_matrix(r).as_quat()
-    return np.array([w, x, y, z])
+    """MuJoCo quaternion (w, x, y, z) of a rotation matrix (MuJoCo's own conversion: it runs
+    for every posture a sweep sets, and scipy's costs ~0.15 ms a call there)."""
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(r).reshape(9))
+    return q
 
 
 def _neck_jacobian(l, r, th) -> np.ndarray:
@@ -73,7 +74,8 @@ def apply(m: mujoco.MjModel, d: mujoco.MjData, occ: Occupant, posture: Posture) 
     euler = np.asarray(posture.euler, dtype=float)
     if euler.shape != (n + 1, 3):
         raise ValueError(f"posture.euler: shape {euler.shape}, expected ({n + 1}, 3)")
-    rot = [_mj_rotation(e) for e in euler]
+    mats = [kin.matrix_from_euler(*e) for e in euler]
+    rot = [_mj_rotation(a) for a in mats]
     bodies = lay.elements + [lay.head]
     body_index = {b: k for k, b in enumerate(bodies)}
     mujoco.mj_resetData(m, d)
@@ -112,7 +114,7 @@ def apply(m: mujoco.MjModel, d: mujoco.MjData, occ: Occupant, posture: Posture) 
     jr = np.zeros((3, m.nv))
     for k, b in enumerate(bodies):
         mujoco.mj_jacBody(m, d, jp, jr, b)
-        a = kin.matrix_from_euler(*euler[k])
+        a = mats[k]
         w_body = kin.euler_rates_to_omega(euler[k], posture.euler_rates[k])
         rows.append(jr.copy())
         rhs.append(kin.C @ (a.T @ w_body))
