@@ -687,15 +687,11 @@ static void nh_elastic(Quantity* q, const double h[3][3], const double c1[3][3],
   head_angle(q, v, c1, s);
 }
 
+/* psi^h is the torso twist of the pair (chest, head); its gradient is w.r.t. w_chest - w_head,
+   so negated for w_head - w_chest. */
 static void head_twist(Quantity* q, const double h[3][3], const double c1[3][3]) {
-  double nn = dot3(h[0], c1[1]);
-  double dd = dot3(h[0], c1[0]);
-  double cn[3], cd[3];
-  cross3(cn, h[0], c1[1]);
-  cross3(cd, h[0], c1[0]);
-  atan2_grad(q->g, nn, dd, cn, cd);
-  q->value = atan2(nn, dd);
-  zero3(q->gs);
+  twist(q, c1, h);
+  for (int i = 0; i < 3; i++) q->g[i] = -q->g[i];
 }
 
 /* ------------------------------------------------------------------------------------------ */

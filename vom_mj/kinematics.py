@@ -233,12 +233,11 @@ def nh_c(h: np.ndarray, c1: np.ndarray, s: np.ndarray) -> np.ndarray:
 def head_twist(h: np.ndarray, c1: np.ndarray) -> Quantity:
     """psi^h = atan2(i_h . j_1, i_h . i_1): head yaw relative to the chest (4.7.28).
 
-    Gradient w.r.t. w_head - w_chest.
+    Gradient w.r.t. w_head - w_chest: the torso twist of the pair (chest, head), whose
+    gradient is w.r.t. w_chest - w_head, so negated.
     """
-    nn = float(h[0] @ c1[1])
-    dd = float(h[0] @ c1[0])
-    g = _atan2_grad(nn, dd, cross(h[0], c1[1]), cross(h[0], c1[0]))
-    return Quantity(float(np.arctan2(nn, dd)), g, _Z3)
+    q = twist(c1, h)
+    return Quantity(q.value, -q.g, _Z3)
 
 
 def neck_vector(length: float, r: float, theta: float) -> np.ndarray:
