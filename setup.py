@@ -38,6 +38,7 @@ SOURCES = [
     "plugins/occupant/quantities.c",  # the joint quantities with their gradients
     "plugins/forcing/forcing.c",  # vom.forcing: config, actuator binding, the solve, callbacks
     "plugins/forcing/arrays.c",  # its config's number arrays (decimal or base64)
+    "plugins/stepper/stepper.c",  # error-controlled RK4 (called through ctypes, not a plugin)
 ]
 HEADERS = [
     "plugins/occupant/occupant.h",
@@ -46,6 +47,7 @@ HEADERS = [
     "plugins/occupant/quantities.h",
     "plugins/forcing/forcing.h",
     "plugins/forcing/arrays.h",
+    "plugins/stepper/stepper.h",
 ]
 
 
