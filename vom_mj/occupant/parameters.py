@@ -75,6 +75,15 @@ class Joint:
 
     k and c lists hold the linear, quadratic and cubic coefficients (always length 3).
     Stop angles of 0 with all-zero coefficients mean the law is absent.
+
+    neutral: the joint's neutral frame, torso joints only (file key `neutral = ["0 deg",
+    "90 deg", "0 deg"]`): Bowman yaw, pitch, roll (rad; intrinsic z-y-x, SPEC §2) of the lower
+    body relative to the upper body in the neutral posture, in the upper body's frame. Every
+    joint quantity (R, Theta, psi', S; SPEC §4.1) is measured from it, so the stop angles,
+    the twist and the elastic laws are the straight joint's with the upper axes a replaced by
+    a' = N a (N = kinematics.neutral_matrix(neutral)); the model's reference posture puts the
+    lower body in it. Zeros (the default): the straight joint, exactly as before. Ranges: yaw
+    and roll [-180, 180] deg, pitch [-90, 90] deg; the neck blocks (nt, nh, ht) have none.
     """
 
     stop_front: float = 0.0
@@ -92,6 +101,33 @@ class Joint:
     elastic_twist_c: list[float] = field(default_factory=lambda: [0.0] * 3)
     muscle_bending: Muscle = field(default_factory=Muscle)
     muscle_twist: Muscle = field(default_factory=Muscle)
+    neutral: list[float] = field(default_factory=lambda: [0.0] * 3)
+
+    @property
+    def straight(self) -> bool:
+        """True when the neutral frame is the straight posture (all three angles 0)."""
+        return not any(self.neutral)
+
+
+# Allowed neutral-frame angles (rad): yaw, pitch, roll (Bowman's Euler ranges).
+NEUTRAL_RANGES = ((-math.pi, math.pi), (-math.pi / 2, math.pi / 2), (-math.pi, math.pi))
+NEUTRAL_NAMES = ("yaw", "pitch", "roll")
+
+
+def _neutral(key: str, values, torso: bool = True, written=None) -> None:
+    """ParameterError unless `values` (rad) is a valid neutral frame `key`: three angles in
+    range; a neck block (torso False) must keep the straight one. written: the file's texts."""
+    if len(values) != 3:
+        raise ParameterError(f"{key}: three angles (yaw, pitch, roll) are required", key=key)
+    for k, (v, (lo, hi), what) in enumerate(zip(values, NEUTRAL_RANGES, NEUTRAL_NAMES), 1):
+        if not (math.isfinite(v) and lo - 1e-12 <= v <= hi + 1e-12):
+            shown = _show(written[k - 1]) if written else f"{math.degrees(v):.6g} deg"
+            raise ParameterError(
+                f"{key}[{k}] = {shown}: allowed range is "
+                f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg ({what})", key=f"{key}[{k}]")
+    if not torso and any(values):
+        raise ParameterError(f"{key}: only torso joints have a neutral frame; the neck joints "
+                             "are measured from the straight posture", key=key)
 
 
 @dataclass
@@ -198,6 +234,7 @@ class Occupant:
                 _coefficients(f"{name}.{key}", getattr(j, key))
             _muscle(f"{name}.muscle_bending", j.muscle_bending)
             _muscle(f"{name}.muscle_twist", j.muscle_twist)
+            _neutral(f"{name}.neutral", j.neutral, torso=name.startswith("joint"))
         _coefficients("neck.length.k", self.neck.k)
         _coefficients("neck.length.c", self.neck.c)
         _muscle("neck.length.muscle", self.neck.muscle)
@@ -300,14 +337,30 @@ def _muscle_from(name: str, table, units: dict[str, str]) -> Muscle:
     return m
 
 
-def joint_from(name: str, table: dict) -> Joint:
-    """Build a Joint from a TOML table in thesis units."""
+def _neutral_from(name: str, values) -> list[float]:
+    """A neutral frame from its file value: three angles with units (yaw, pitch, roll)."""
+    if not isinstance(values, list) or len(values) != 3:
+        raise ParameterError(f"{name} = {_show(values)}: three angles (Bowman yaw, pitch, "
+                             "roll of the lower body relative to the upper one), like "
+                             "['0 deg', '90 deg', '0 deg']", key=name)
+    out = [quantity(f"{name}[{k}]", v, "rad") for k, v in enumerate(values, 1)]
+    _neutral(name, out, written=values)
+    return out
+
+
+def joint_from(name: str, table: dict, torso: bool = False) -> Joint:
+    """Build a Joint from a TOML table in thesis units; torso: a torso joint block, which may
+    also have `neutral` (the neck blocks may not)."""
     allowed = _ANGLE_KEYS | set(_JOINT_COEFF_KEYS) | {"muscle_bending", "muscle_twist"}
+    if torso:
+        allowed = allowed | {"neutral"}
     _table(name, table, allowed)
     _reject_unknown(name, table, allowed)
     j = Joint()
     for key, value in table.items():
-        if key in _ANGLE_KEYS:
+        if key == "neutral":
+            j.neutral = _neutral_from(f"{name}.neutral", value)
+        elif key in _ANGLE_KEYS:
             setattr(j, key, quantity(f"{name}.{key}", value, "rad",
                                      "nonnegative" if key == "ramp" else "stop"))
         elif key in _JOINT_COEFF_KEYS:
@@ -379,7 +432,8 @@ def _occupant_from_dict(doc: dict) -> Occupant:
             raise ParameterError(f"element[{i}].name = {_show(name)}: text is required",
                                  key=f"element[{i}].name")
         elements.append(Element(name=name, **body))
-    joints = [joint_from(f"joint[{i}]", t) for i, t in enumerate(doc.get("joint", []), 1)]
+    joints = [joint_from(f"joint[{i}]", t, torso=True)
+              for i, t in enumerate(doc.get("joint", []), 1)]
     if len(joints) != len(elements) - 1:
         raise ParameterError(f"joint: {len(joints)} torso joints given for {len(elements)} "
                              f"elements; need {len(elements) - 1}", key="joint")
