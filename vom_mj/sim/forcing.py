@@ -40,8 +40,8 @@ import numpy as np
 from ..laws import kinematics as kin
 from . import state as state_stage
 from .prescription import (
+    ALL_COORDINATES,
     ANGLES,
-    COORDINATES,
     JOINTS,
     NECK_COORDINATES,
     ROOT_COORDINATES,
@@ -91,14 +91,14 @@ class Forcing:
     def __init__(self, coords: dict, element: int | None = None, where: str = "forcing"):
         if not isinstance(coords, dict) or not coords:
             raise ForcingError(f"{where}: a non-empty mapping of coordinate name -> "
-                               f"prescription is required; allowed names: {', '.join(COORDINATES)}")
+                               f"prescription is required; allowed names: {', '.join(ALL_COORDINATES)}")
         presc: dict[str, Prescription] = {}
         for key, value in coords.items():
             name = canonical(key, where)
             if name in presc:
                 raise ForcingError(f"{where}.{key}: coordinate {name!r} is given twice")
             presc[name] = as_prescription(value, name, f"{where}.{key}")
-        self.prescriptions = {n: presc[n] for n in COORDINATES if n in presc}
+        self.prescriptions = {n: presc[n] for n in ALL_COORDINATES if n in presc}
         if element is not None and (not isinstance(element, (int, np.integer)) or element < 1):
             raise ForcingError(f"{where}.element = {element!r}: an element number >= 1 is required")
         self.element = None if element is None else int(element)

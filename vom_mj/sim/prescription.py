@@ -8,6 +8,7 @@ Any subset of these coordinates may be prescribed (names as used in scenario fil
 | x, y, z | root_x, root_y, root_z | root element's mass-centre position (m; x forward, y right, z down) |
 | yaw, pitch, roll | root_yaw, root_pitch, root_roll | root element's inertial Euler angles psi, theta, phi (rad) |
 | neck_x, neck_y, neck_z | neck_x, neck_y, neck_z | neck vector N-T -> N-H in e_1 (m); qpos = value + l_eq for z |
+| vehicle_x .. vehicle_roll | the same | the vehicle's position (m) and Euler angles (rad) in Bowman's inertial frame, from its rest position at t = 0 (models with a vehicle: vom_mj.model.vehicle) |
 
 Aliases: root_x .. root_roll, psi, theta, phi (`canonical`). How a set of them is imposed on a
 model: vom_mj.sim.forcing.
@@ -36,10 +37,15 @@ from ..occupant.units import unit_factor
 ROOT_COORDINATES = ("x", "y", "z", "yaw", "pitch", "roll")
 NECK_COORDINATES = ("neck_x", "neck_y", "neck_z")
 COORDINATES = ROOT_COORDINATES + NECK_COORDINATES
-JOINTS = {name: (f"root_{name}" if name in ROOT_COORDINATES else name) for name in COORDINATES}
+# The vehicle's six coordinates (x, y, z slides, then yaw, pitch, roll hinges in Bowman's order);
+# forced in a model that carries a vehicle body (vom_mj.model.vehicle).
+VEHICLE_COORDINATES = tuple(f"vehicle_{n}" for n in ROOT_COORDINATES)
+VEHICLE_ANGLES = ("vehicle_yaw", "vehicle_pitch", "vehicle_roll")
+ALL_COORDINATES = COORDINATES + VEHICLE_COORDINATES
+JOINTS = {name: (f"root_{name}" if name in ROOT_COORDINATES else name) for name in ALL_COORDINATES}
 ANGLES = ("yaw", "pitch", "roll")
 ALIASES = {**{f"root_{n}": n for n in ROOT_COORDINATES}, "psi": "yaw", "theta": "pitch",
-           "phi": "roll", **{n: n for n in COORDINATES}}
+           "phi": "roll", **{n: n for n in ALL_COORDINATES}}
 _TIME_TOL = 1e-9
 
 
@@ -53,12 +59,12 @@ def canonical(name: str, where: str = "forcing") -> str:
         return ALIASES[name]
     except (KeyError, TypeError):
         raise ForcingError(
-            f"{where}: unknown forced coordinate {name!r}; allowed: {', '.join(COORDINATES)} "
+            f"{where}: unknown forced coordinate {name!r}; allowed: {', '.join(ALL_COORDINATES)} "
             "(aliases root_x .. root_roll, psi, theta, phi)") from None
 
 
 def base_unit(name: str) -> str:
-    return "rad" if name in ANGLES else "m"
+    return "rad" if name in ANGLES or name in VEHICLE_ANGLES else "m"
 
 
 # ---------------------------------------------------------------------------------------------

@@ -226,7 +226,7 @@ class Simulation:
 
     def _use_plugin(self, refs: References, src: mujoco.MjData) -> None:
         """Compile the plugin-path model for these references; carry the state of `src` over."""
-        spec = model_stage.build_spec(self.occ, forces="plugin", refs=refs, **self._options)
+        spec = self._spec("plugin", refs)
         if self.forcing_native:
             from ..model.plugin import add_forcing, forcing_outputs
 
@@ -240,6 +240,11 @@ class Simulation:
         mujoco.mj_comPos(m, d)
         self.m, self.d = m, d
         self.laws = _PluginLaws(self, m, self.occ, refs)
+
+    def _spec(self, forces: str, refs: References | None) -> mujoco.MjSpec:
+        """The MjSpec of this simulation's model (vom_mj.model.mjcf.build_spec with its options);
+        a subclass adds to it (vom_mj.sim.vehicle: the vehicle, its belts and contacts)."""
+        return model_stage.build_spec(self.occ, forces=forces, refs=refs, **self._options)
 
     def _cover(self, end: float) -> None:
         """Native forcing: make the model's tables reach time `end` (rebuild, state kept)."""
