@@ -79,6 +79,11 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     const Block* j = o->blk + i;
     const double(*a)[3] = axes[i];
     const double(*b)[3] = axes[i + 1];
+    double bent[3][3];  /* a' = N a for a joint with a neutral frame (Laws.evaluate) */
+    if (o->bent[i]) {
+      neutral_axes(bent, o->neutral + 9 * i, a);
+      a = (const double(*)[3])bent;
+    }
     double w_rel[3];
     for (int k = 0; k < 3; k++) w_rel[k] = omega[3 * i + k] - omega[3 * (i + 1) + k];
     Quantity r, th, psi, s;

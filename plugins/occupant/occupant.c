@@ -1,7 +1,7 @@
 /* vom.occupant: every joint moment law of Bowman's Vehicle Occupant Model (SPEC §4) as a
  * MuJoCo engine plugin. This file holds the plugin: its config parsing, the binding of its
  * actuators and sensors, and its callbacks; the joint quantities are in quantities.c, the laws
- * in laws.c, their evaluation over the occupant in evaluate.c. At ~530 lines it is one cohesive
+ * in laws.c, their evaluation over the occupant in evaluate.c. At ~590 lines it is one cohesive
  * thing: the plugin's lifecycle around one instance struct, which splitting would only scatter.
  *
  * One plugin instance covers the whole occupant (torso joints 1..n-1, N-T, N-H, H-T, neck
@@ -38,6 +38,10 @@
  *   neck_l_eq (1), neck_k (3), neck_c (3), neck_muscle (4)
  *   slide_origin (3)      neck vector (e_1 components) where the neck slides read 0
  *   ref_w0 (3(n-1)), ref_psi0 (n-1), ref_s0 (3), ref_c0 (3), ref_psih0 (1): elastic references
+ *   neutral (optional, 3(n-1)): each torso joint's neutral frame, Bowman yaw, pitch, roll (rad)
+ *                         of the lower body relative to the upper one (|yaw|, |roll| <= pi,
+ *                         |pitch| <= pi/2); absent: every joint straight. The joint's
+ *                         quantities are then those of (a', b), a' = N a (evaluate.c).
  * Every config error names the attribute (or the body, joint, actuator or sensor) at fault.
  *
  * Thread safety: all per-simulation memory hangs off mjData (plugin_data, the mjData stack);
@@ -57,6 +61,7 @@
 #include <mujoco/mujoco.h>
 
 #include "evaluate.h"
+#include "quantities.h"
 
 #define PLUGIN_NAME VOM_OCCUPANT_NAME
 
@@ -75,7 +80,7 @@ static const char* const kAttributes[] = {
   "elastic_bending_k", "elastic_bending_c", "elastic_twist_k", "elastic_twist_c",
   "muscle_bending", "muscle_twist",
   "neck_l_eq", "neck_k", "neck_c", "neck_muscle", "slide_origin",
-  "ref_w0", "ref_psi0", "ref_s0", "ref_c0", "ref_psih0",
+  "ref_w0", "ref_psi0", "ref_s0", "ref_c0", "ref_psih0", "neutral",
 };
 
 
@@ -85,6 +90,8 @@ static void occupant_free(Occupant* o) {
   free(o->length);
   free(o->offset);
   free(o->blk);
+  free(o->neutral);
+  free(o->bent);
   free(o->w0);
   free(o->psi0);
   free(o->mus);
@@ -140,6 +147,41 @@ static int read_blocks(const mjModel* m, int instance, const char* key, Occupant
     memcpy((char*)(o->blk + b) + field, tmp + b * width, sizeof(double) * (size_t)width);
   }
   free(tmp);
+  return 0;
+}
+
+/* config 'neutral' (optional): 3 angles per torso joint into o->neutral (9 per joint) and
+ * o->bent; absent or empty: all straight. 0, or -1 with a message. */
+static int read_neutral(const mjModel* m, int instance, Occupant* o, char* err, size_t nerr) {
+  int nj = o->n - 1;
+  const char* text = mj_getPluginConfig(m, instance, "neutral");
+  for (int i = 0; i < nj; i++) neutral_matrix(o->neutral + 9 * i, 0.0, 0.0, 0.0);
+  if (!text || !*text) return 0;
+  double* ang = (double*)malloc(sizeof(double) * (size_t)(3 * nj + 1));
+  if (!ang) {
+    snprintf(err, nerr, PLUGIN_NAME ": out of memory");
+    return -1;
+  }
+  if (read_numbers(m, instance, "neutral", ang, 3 * nj, err, nerr)) {
+    free(ang);
+    return -1;
+  }
+  static const char* const what[] = {"yaw", "pitch", "roll"};
+  for (int i = 0; i < 3 * nj; i++) {
+    double limit = (i % 3 == 1 ? 0.5 * mjPI : mjPI) * (1.0 + 1e-12);
+    if (!(fabs(ang[i]) <= limit)) {  /* NaN fails too */
+      snprintf(err, nerr, PLUGIN_NAME ": config 'neutral': joint %d %s = %g rad: allowed range "
+               "is [-%g, %g] rad", i / 3 + 1, what[i % 3], ang[i], limit, limit);
+      free(ang);
+      return -1;
+    }
+  }
+  for (int i = 0; i < nj; i++) {
+    const double* a = ang + 3 * i;
+    o->bent[i] = a[0] != 0.0 || a[1] != 0.0 || a[2] != 0.0;
+    neutral_matrix(o->neutral + 9 * i, a[0], a[1], a[2]);
+  }
+  free(ang);
   return 0;
 }
 
@@ -234,6 +276,8 @@ static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t 
   o->length = (double*)calloc((size_t)n, sizeof(double));
   o->offset = (double*)calloc((size_t)n, sizeof(double));
   o->blk = (Block*)calloc((size_t)nblk, sizeof(Block));
+  o->neutral = (double*)calloc((size_t)(9 * nj + 1), sizeof(double));
+  o->bent = (int*)calloc((size_t)(nj + 1), sizeof(int));
   o->w0 = (double*)calloc((size_t)(3 * nj + 1), sizeof(double));
   o->psi0 = (double*)calloc((size_t)(nj + 1), sizeof(double));
   o->nslot = 2 * nj + 4;
@@ -242,7 +286,7 @@ static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t 
   o->nsnap = m->nq + m->nv + m->na;
   o->snap = (mjtNum*)calloc((size_t)o->nsnap + 1, sizeof(mjtNum));
   if (!o->body || !o->length || !o->offset || !o->blk || !o->w0 || !o->psi0 || !o->mus ||
-      !o->rate || !o->snap) {
+      !o->rate || !o->snap || !o->neutral || !o->bent) {
     snprintf(err, nerr, PLUGIN_NAME ": out of memory");
     goto fail;
   }
@@ -283,6 +327,7 @@ static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t 
   if (read_numbers(m, instance, "ref_s0", o->s0, 3, err, nerr)) goto fail;
   if (read_numbers(m, instance, "ref_c0", o->c0, 3, err, nerr)) goto fail;
   if (read_numbers(m, instance, "ref_psih0", &o->psih0, 1, err, nerr)) goto fail;
+  if (read_neutral(m, instance, o, err, nerr)) goto fail;
 
   /* bodies: element1..n, head */
   for (int i = 0; i < o->nbody; i++) {

@@ -56,6 +56,8 @@ typedef struct {
   Block* blk;            /* n-1 torso joints, then nt, nh, ht */
   double l_eq, nk[NCOEF], nc[NCOEF];
   double origin[3];
+  double* neutral;       /* 9(n-1): N of each torso joint (rows), from config 'neutral' */
+  int* bent;             /* n-1: 1 where the joint has a neutral frame (N != I) */
   double* w0;            /* 3(n-1) */
   double* psi0;          /* n-1 */
   double s0[3], c0[3], psih0;

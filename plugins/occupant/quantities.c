@@ -91,6 +91,28 @@ static void atan2_grad(double* r, double n, double d, const double* gn, const do
   for (int k = 0; k < 3; k++) r[k] = (d * gn[k] - n * gd[k]) / den;
 }
 
+void neutral_matrix(double* n, double psi, double theta, double phi) {
+  double cps = cos(psi), sps = sin(psi), cth = cos(theta), sth = sin(theta);
+  double cph = cos(phi), sph = sin(phi);
+  n[0] = cps * cth;
+  n[1] = sps * cth;
+  n[2] = -sth;
+  n[3] = cps * sth * sph - sps * cph;
+  n[4] = sps * sth * sph + cps * cph;
+  n[5] = cth * sph;
+  n[6] = cps * sth * cph + sps * sph;
+  n[7] = sps * sth * cph - cps * sph;
+  n[8] = cth * cph;
+}
+
+void neutral_axes(double out[3][3], const double* n, const double a[3][3]) {
+  for (int r = 0; r < 3; r++) {
+    for (int c = 0; c < 3; c++) {
+      out[r][c] = n[3 * r] * a[0][c] + n[3 * r + 1] * a[1][c] + n[3 * r + 2] * a[2][c];
+    }
+  }
+}
+
 void bending(Quantity* q, const double a[3][3], const double b[3][3]) {
   angle_between(q, a[2], b[2]);
 }

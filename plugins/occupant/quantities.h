@@ -21,6 +21,12 @@ double rate(const Quantity* q, const double* w_rel, const double* sdot);
 /* Bowman's body axes (rows i, j, k) from a body's xmat: columns 0, -1, -2 */
 void bowman_axes(double ax[3][3], const mjtNum* xmat);
 
+/* neutral frames: n (9, rows) = SPEC §2's A matrix of Bowman yaw, pitch, roll (rad); out = n a,
+ * the axes a' of the lower body in the joint's neutral posture (kinematics.neutral_axes); a
+ * joint with a neutral frame passes a' for a to the torso quantities below */
+void neutral_matrix(double* n, double psi, double theta, double phi);
+void neutral_axes(double out[3][3], const double* n, const double a[3][3]);
+
 /* torso joint between elements a and b */
 void bending(Quantity* q, const double a[3][3], const double b[3][3]);   /* R */
 void heading(Quantity* q, const double a[3][3], const double b[3][3], double ta, double la,

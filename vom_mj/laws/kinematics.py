@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..occupant.geometry import neutral_matrix  # noqa: F401 (re-exported for the laws)
+
 C = np.diag([1.0, -1.0, -1.0])
 _TINY = 1e-14
 
@@ -103,7 +105,21 @@ def euler_rates_to_omega(angles: np.ndarray, rates: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------
-# Torso joints (4.6.9, 4.6.45, 4.6.55)
+# Neutral frames of torso joints (occupant.parameters.Joint.neutral). neutral_matrix(angles) is
+# N, the A matrix of Bowman yaw, pitch, roll by SPEC §2's closed form (occupant.geometry, which
+# the reference posture needs first; re-exported here for the laws).
+
+def neutral_axes(a: np.ndarray, n: np.ndarray | None) -> np.ndarray:
+    """a' = N a: the axes the lower body has when the joint is in its neutral posture (rows in
+    the same frame as a). a' is fixed in the upper body, so a quantity of (a', b) has its
+    rate gradient w.r.t. w_a - w_b as that of (a, b). None (a straight joint): a itself."""
+    return a if n is None else n @ a
+
+
+# ---------------------------------------------------------------------------------------------
+# Torso joints (4.6.9, 4.6.45, 4.6.55). With a neutral frame, pass a' = neutral_axes(a, N) for
+# a: the joint is then measured exactly as a straight joint whose upper body has the axes a'
+# (the heading's u = t_a i_a' - (l_a/2) k_a' uses the upper element's own t_a, l_a).
 
 def bending(a: np.ndarray, b: np.ndarray) -> Quantity:
     """R_i = acos(k_a . k_b): bending of the joint between upper body a and lower body b."""

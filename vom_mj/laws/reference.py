@@ -4,6 +4,10 @@
 the generalized force and the Maxwell force rates; `Laws.install` hooks it into MuJoCo as
 `mjcb_passive` (adds to qfrc_passive at every RK4 stage) and `mjcb_act_dyn` (the Maxwell forces
 and the dissipated energy are `act` states, so RK4 integrates them at 4th order).
+
+A torso joint with a neutral frame N (Joint.neutral) is evaluated with the upper axes a replaced
+by a' = N a (kinematics.neutral_axes) in every quantity and in its elastic references, so all
+its quantities are 0 in the neutral posture; a straight joint (N = I) skips the product.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..occupant.geometry import geometry, muscle_elements
+from ..occupant.geometry import geometry, muscle_elements, neutral_frames
 from ..occupant.parameters import Joint, Occupant
 from . import elements as laws
 from . import kinematics as kin
@@ -32,6 +36,7 @@ class Layout:
     muscles: list[str]
     act_muscle: int       # act address of the first muscle
     act_dissipation: int  # act address of the dissipated-energy accumulator (-1: none)
+    neutral: list = field(default_factory=list)  # N per torso joint, None where straight
 
     @classmethod
     def of(cls, m: mujoco.MjModel, occ: Occupant) -> Layout:
@@ -51,6 +56,7 @@ class Layout:
             muscles=names,
             act_muscle=int(m.actuator_actadr[first]) if first >= 0 else -1,
             act_dissipation=int(m.actuator_actadr[diss]) if diss >= 0 else -1,
+            neutral=neutral_frames(occ),
         )
 
     def neck(self, d: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
@@ -72,13 +78,18 @@ class References:
 
     @classmethod
     def of(cls, m: mujoco.MjModel, d: mujoco.MjData, layout: Layout) -> References:
+        """The references of the state in d; a torso joint with a neutral frame N (in
+        layout.neutral) has the w0 and psi0 of (a', b), a' = N a."""
         mujoco.mj_kinematics(m, d)
         axes = [kin.bowman_axes(d.xmat[b]) for b in layout.elements]
         h = kin.bowman_axes(d.xmat[layout.head])
         s, _ = layout.neck(d)
+        nj = len(axes) - 1
+        neutral = layout.neutral or [None] * nj
+        upper = [kin.neutral_axes(axes[i], neutral[i]) for i in range(nj)]
         return cls(
-            w0=[kin.torso_w(axes[i], axes[i + 1]) for i in range(len(axes) - 1)],
-            psi0=[kin.twist(axes[i], axes[i + 1]).value for i in range(len(axes) - 1)],
+            w0=[kin.torso_w(upper[i], axes[i + 1]) for i in range(nj)],
+            psi0=[kin.twist(upper[i], axes[i + 1]).value for i in range(nj)],
             s0=s.copy(),
             c0=kin.nh_c(h, axes[0], s),
             psih0=kin.head_twist(h, axes[0]).value,
@@ -193,7 +204,7 @@ class Laws:
         joints = []
 
         for i, j in enumerate(occ.joints):
-            a, b = axes[i], axes[i + 1]
+            a, b = kin.neutral_axes(axes[i], lay.neutral[i]), axes[i + 1]
             ea, eb = occ.elements[i], occ.elements[i + 1]
             w_rel = omega[i] - omega[i + 1]
             r = kin.bending(a, b)

@@ -9,6 +9,15 @@ root, with a free joint or with slides plus yaw, pitch, roll hinges in Bowman's 
 The reference configuration (qpos0) is the straight posture: every element aligned with the
 inertial axes, element 1's mass centre at the origin when it is the root, the neck vertical at
 l_eq. Postures are set through vom_mj.sim.state.
+
+Torso joints with neutral frames (Joint.neutral): qpos0 is then the reference posture of
+vom_mj.occupant.geometry, every joint in its neutral posture (element 1 upright, A_(i+1) =
+N_i A_i), so a ball at zero rotation is the joint's neutral posture and every joint quantity
+is 0 at qpos0. Each element's body frame is its reference orientation relative to its parent
+(body quat = C A_p A_i^T C), placed so the two joint points coincide. The root body takes its
+reference orientation with a free joint; with the bowman root joint it stays aligned with the
+inertial axes (so its hinge angles are Bowman's inertial yaw, pitch, roll), which turns the
+whole reference posture rigidly by A_root^T there. Straight joints: nothing changes.
 """
 
 from __future__ import annotations
@@ -31,6 +40,17 @@ def parents(n: int, root: int) -> dict[int, int]:
 
 def _mj(v) -> list[float]:
     return (C @ np.asarray(v, dtype=float)).tolist()
+
+
+def _mj_quat(a_parent: np.ndarray, a_child: np.ndarray) -> list[float] | None:
+    """MuJoCo body quat of a child whose Bowman A matrix is a_child in a parent whose A matrix
+    is a_parent (C a_parent a_child^T C); None when the two are aligned."""
+    rel = a_parent @ a_child.T
+    if not (rel != np.eye(3)).any():
+        return None
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(C @ rel @ C).reshape(9))
+    return q.tolist()
 
 
 def _set_inertia(body, mass, inertia):
@@ -96,6 +116,9 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
         if i == root:
             body = world.add_body(name=f"element{i}", pos=[0.0, 0.0, 0.0])
             if root_joint == "free":
+                quat = _mj_quat(np.eye(3), geo.rotation[i - 1])
+                if quat is not None:
+                    body.quat = quat
                 body.add_freejoint(name="root")
             else:
                 for axis, name in zip(np.eye(3), ("root_x", "root_y", "root_z")):
@@ -105,7 +128,12 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
                                    axis=_mj(np.eye(3)[axis]))
         else:
             p = par[i]
-            body = bodies[p].add_body(name=f"element{i}", pos=_mj(geo.com[i - 1] - geo.com[p - 1]))
+            rp = geo.rotation[p - 1]  # parent frame components of the mass-centre offset
+            body = bodies[p].add_body(name=f"element{i}",
+                                      pos=_mj(rp @ (geo.com[i - 1] - geo.com[p - 1])))
+            quat = _mj_quat(rp, geo.rotation[i - 1])
+            if quat is not None:
+                body.quat = quat
             # Joint between elements min(i, p) (above) and max(i, p) (below).
             j = min(i, p)
             point = geo.joint_upper[j - 1] if i > p else geo.joint_lower[j - 1]
@@ -157,8 +185,9 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
 
 
 def straight_references(occ: Occupant):
-    """Elastic references (vom_mj.laws.reference.References) of the straight reference posture
-    (qpos0), the plugin's default."""
+    """Elastic references (vom_mj.laws.reference.References) of the reference posture (qpos0),
+    the plugin's default: the straight posture, or with neutral frames the posture with every
+    joint in its neutral posture (w0 = (0, 0, 1), psi0 = 0 there too, as measured from a')."""
     m = build_model(occ, forces="reference")
     d = mujoco.MjData(m)
     return References.of(m, d, Layout.of(m, occ))

@@ -108,6 +108,10 @@ def config(occ, refs) -> dict[str, str]:
         "ref_c0": _numbers(refs.c0),
         "ref_psih0": _numbers([refs.psih0]),
     })
+    if any(not j.straight for j in occ.joints):
+        # Bowman yaw, pitch, roll (rad) of each torso joint's neutral frame (Joint.neutral);
+        # left out when every joint is straight (the plugin's default), so that MJCF is as before
+        cfg["neutral"] = _numbers(x for j in occ.joints for x in j.neutral)
     return cfg
 
 

@@ -1,8 +1,14 @@
 """The occupant's geometry in its reference configuration, and its Maxwell elements.
 
-Derived from the parameters alone (SPEC §3): the mass centres of the straight posture, the joint
-points in each element's frame, N-T and N-H, the reference neck vector, and the active muscle
-elements in the order of their act states. Every stage that needs them (the laws, the model
+Derived from the parameters alone (SPEC §3): the mass centres and orientations of the reference
+posture, the joint points in each element's frame, N-T and N-H, the reference neck vector, and
+the active muscle elements in the order of their act states.
+
+The reference posture is the straight posture when every torso joint is straight (the default).
+A torso joint with a neutral frame (Joint.neutral, the lower body's orientation relative to the
+upper one) is in it there: element 1 is upright, element i+1's axes are N_i times element i's
+(A_(i+1) = N_i A_i) and each element hangs from its upper joint point, so the reference posture
+is the posture in which every joint quantity is 0, the model's qpos0. Every stage that needs them (the laws, the model
 and its plugin config, postures, reports) takes them from here, so they are computed one way.
 Units: m; Bowman's axes (x forward, y right, z down).
 """
@@ -25,6 +31,8 @@ class Geometry:
     """Reference-configuration geometry in Bowman's axes (m)."""
 
     com: np.ndarray          # (n, 3) element mass centres, element 1 at the origin
+    rotation: np.ndarray     # (n, 3, 3) element A matrices (rows i, j, k), element 1 upright
+    neutral: np.ndarray      # (n-1, 3, 3) N of each torso joint (identity: straight)
     joint_upper: np.ndarray  # (n-1, 3) joint i's point in e_(i+1) (the lower element)
     joint_lower: np.ndarray  # (n-1, 3) joint i's point in e_i (the upper element)
     nt: np.ndarray           # N-T in e_1
@@ -33,11 +41,32 @@ class Geometry:
     head: np.ndarray         # head mass centre
 
 
+def neutral_matrix(angles) -> np.ndarray:
+    """N of a neutral frame: the A matrix (SPEC §2: rows i, j, k) of Bowman yaw, pitch, roll
+    (rad) by SPEC §2's closed form, the product plugins/occupant/occupant.c computes too. For
+    a joint: the lower body's axes relative to the upper one in the neutral posture, b = N a
+    (vom_mj.laws.kinematics re-exports it)."""
+    psi, theta, phi = (float(x) for x in angles)
+    cps, sps, cth, sth = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta)
+    cph, sph = np.cos(phi), np.sin(phi)
+    return np.array([
+        [cps * cth, sps * cth, -sth],
+        [cps * sth * sph - sps * cph, sps * sth * sph + cps * cph, cth * sph],
+        [cps * sth * cph + sps * sph, sps * sth * cph - cps * sph, cth * cph],
+    ])
+
+
 def geometry(occ: Occupant) -> Geometry:
-    """Joint points and reference mass-centre positions (SPEC §3)."""
+    """Joint points, reference orientations and mass-centre positions (SPEC §3), m.
+
+    Orientations: A_1 = I, A_(i+1) = N_i A_i (N_i = I for a straight joint, so the straight
+    posture is unchanged). Mass centres: element i+1's hangs from joint i, com_(i+1) = com_i +
+    A_i^T p_lower - A_(i+1)^T p_upper with p the joint points in each element's own frame."""
     n = occ.n
     el = occ.elements
     com = np.zeros((n, 3))
+    rot = np.tile(np.eye(3), (n, 1, 1))
+    neutral = np.tile(np.eye(3), (max(n - 1, 0), 1, 1))
     upper = np.zeros((max(n - 1, 0), 3))
     lower = np.zeros((max(n - 1, 0), 3))
     for i in range(n - 1):
@@ -46,11 +75,22 @@ def geometry(occ: Occupant) -> Geometry:
         if i == 2 and occ.hip is not None:
             lower[i] = (occ.hip[0], 0.0, occ.hip[1])
         upper[i] = (-b.offset, 0.0, -b.length / 2)
-        com[i + 1] = com[i] + lower[i] - upper[i]
+        if occ.joints[i].straight and not (rot[i] != np.eye(3)).any():
+            com[i + 1] = com[i] + lower[i] - upper[i]  # the straight posture, as always
+            continue
+        if not occ.joints[i].straight:
+            neutral[i] = neutral_matrix(occ.joints[i].neutral)
+        rot[i + 1] = neutral[i] @ rot[i]
+        com[i + 1] = com[i] + rot[i].T @ lower[i] - rot[i + 1].T @ upper[i]
     nt = np.array([-occ.t0, 0.0, -el[0].length / 2])
     nh = np.array([-occ.head.d, 0.0, occ.head.r])
     s0 = np.array([0.0, 0.0, -occ.neck.l_eq])
-    return Geometry(com, upper, lower, nt, nh, s0, nt + s0 - nh)
+    return Geometry(com, rot, neutral, upper, lower, nt, nh, s0, nt + s0 - nh)
+
+
+def neutral_frames(occ: Occupant) -> list[np.ndarray | None]:
+    """N of every torso joint, None where the joint is straight (the laws skip the product)."""
+    return [None if j.straight else neutral_matrix(j.neutral) for j in occ.joints]
 
 
 def muscle_elements(occ: Occupant) -> list[tuple[str, object]]:

@@ -8,6 +8,7 @@ come from one linear solve with the body Jacobians, so they hold whatever the tr
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import mujoco
@@ -15,6 +16,7 @@ import numpy as np
 
 from ..laws import kinematics as kin
 from ..laws.reference import Layout
+from ..occupant.geometry import geometry
 from ..occupant.parameters import Occupant
 
 
@@ -35,13 +37,24 @@ class Posture:
         pitched 60 deg forward and the lower leg vertical.
 
         Not 90 deg: Bowman's twist (a relative yaw, 4.6.45) is undefined at 90 deg of relative
-        pitch, so a thigh exactly horizontal would put hip and knee on that singularity.
+        pitch, so a thigh exactly horizontal would put hip and knee on that singularity of
+        straight joints. An occupant with neutral frames (Joint.neutral; e.g. the seated one,
+        thigh horizontal) instead starts in its reference posture, every joint neutral
+        (geometry.rotation: element 1 upright, A_(i+1) = N_i A_i), where every joint quantity
+        is 0 and the twist is far from its singularity.
         """
         euler = np.zeros((occ.n + 1, 3))
-        if occ.n >= 4:
+        if any(not j.straight for j in occ.joints):
+            with warnings.catch_warnings():  # a pitch of exactly 90 deg: gimbal lock, any split
+                warnings.simplefilter("ignore", UserWarning)
+                euler[:occ.n] = [kin.euler_from_matrix(a) for a in geometry(occ).rotation]
+        elif occ.n >= 4:
             euler[3, 1] = np.radians(60.0)
         return cls(euler=euler, euler_rates=np.zeros((occ.n + 1, 3)),
                    neck=np.array([occ.neck.l_eq, 0.0, 0.0]))
+
+
+_IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 def _mj_rotation(a: np.ndarray) -> np.ndarray:
@@ -89,8 +102,15 @@ def apply(m: mujoco.MjModel, d: mujoco.MjData, occ: Occupant, posture: Posture) 
             root_body = body
             d.qpos[adr + 3:adr + 7] = _quat(rot[body_index[body]])
         elif jtype == mujoco.mjtJoint.mjJNT_BALL:
+            # child = parent * body quat (its reference orientation: a neutral frame, else
+            # identity) * ball, so ball = body_quat^T parent^T child
             parent = int(m.body_parentid[body])
-            d.qpos[adr:adr + 4] = _quat(rot[body_index[parent]].T @ rot[body_index[body]])
+            rel = rot[body_index[parent]].T @ rot[body_index[body]]
+            if not np.array_equal(m.body_quat[body], _IDENTITY_QUAT):
+                ref = np.empty(9)
+                mujoco.mju_quat2Mat(ref, m.body_quat[body])
+                rel = ref.reshape(3, 3).T @ rel
+            d.qpos[adr:adr + 4] = _quat(rel)
         elif name in ("root_yaw", "root_pitch", "root_roll"):
             root_body = body
             d.qpos[adr] = euler[body_index[body], ("root_yaw", "root_pitch", "root_roll").index(name)]
