@@ -36,6 +36,8 @@ SOURCES = [
     "plugins/occupant/evaluate.c",  # the laws over the occupant at one state
     "plugins/occupant/laws.c",  # the joint moment laws
     "plugins/occupant/quantities.c",  # the joint quantities with their gradients
+    "plugins/contact/contact.c",  # vom.contact: ellipsoid-plane contact; its laws in laws.c
+    "plugins/contact/laws.c",
     "plugins/forcing/forcing.c",  # vom.forcing: config, actuator binding, the solve, callbacks
     "plugins/forcing/arrays.c",  # its config's number arrays (decimal or base64)
     "plugins/stepper/stepper.c",  # error-controlled RK4 (called through ctypes, not a plugin)
@@ -45,6 +47,8 @@ HEADERS = [
     "plugins/occupant/evaluate.h",
     "plugins/occupant/laws.h",
     "plugins/occupant/quantities.h",
+    "plugins/contact/contact.h",
+    "plugins/contact/laws.h",
     "plugins/forcing/forcing.h",
     "plugins/forcing/arrays.h",
     "plugins/stepper/stepper.h",
