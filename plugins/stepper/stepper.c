@@ -126,7 +126,7 @@ static int finite(const mjtNum* x, int n) {
  * h, or t_end exactly): the candidate in q1, vel[4], as and its derivative k5 in acc[4], ad[4];
  * returns the error ratio (fixed: 0, or NaN for a non-finite state). */
 static double try_step(const mjModel* m, mjData* d, Work* w, double t, double h, double tn,
-                       double tol, int fixed) {
+                       double tol, int fixed, int* where) {
   static const double c[3] = {0.5, 0.5, 1.0};
   int nv = w->nv, na = w->na;
   /* stages 2..4: y_i = y0 + h c_i k_(i-1) (the RK4 tableau is diagonal) */
@@ -166,13 +166,13 @@ static double try_step(const mjModel* m, mjData* d, Work* w, double t, double h,
     double ep = fabs(e6 * (v4[j] - w->vel[4][j])) / tol;
     double sv = fmax(fabs(w->v0[j]), fabs(w->vel[4][j]));
     double ev = fabs(e6 * (w->acc[3][j] - w->acc[4][j])) / (tol * (1.0 + sv));
-    if (!(ep <= err)) err = ep;  /* NaN wins */
-    if (!(ev <= err)) err = ev;
+    if (!(ep <= err)) { err = ep; *where = j; }  /* NaN wins */
+    if (!(ev <= err)) { err = ev; *where = nv + j; }
   }
   for (int j = 0; j < na; j++) {
     double sa = fmax(fabs(w->a0[j]), fabs(w->as[j]));
     double ea = fabs(e6 * (w->ad[3][j] - w->ad[4][j])) / (tol * (1.0 + sa));
-    if (!(ea <= err)) err = ea;
+    if (!(ea <= err)) { err = ea; *where = 2 * nv + j; }
   }
   return err;
 }
@@ -218,7 +218,7 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
     int last = left - step <= 1e-3 * step;
     if (last) step = left;
     double tn = last ? s->t_end : t + step;
-    double err = try_step(m, d, &w, t, step, tn, s->tol, s->fixed);
+    double err = try_step(m, d, &w, t, step, tn, s->tol, s->fixed, &s->err_index);
     clean = 0;
     int force = !forced && s->force_reject == s->rows;
     if (s->fixed ? !(err == 0.0) : (force || !(err <= 1.0))) {

@@ -45,7 +45,8 @@ typedef struct {
   int rows;             /* rows written this call */
   int rejected;         /* steps rejected this call */
   int status;           /* VOM_STEP_* */
-  int pad2_;
+  int err_index;        /* the component with the largest error ratio in the last try: dofs
+                         * 0..nv-1 positions, nv..2nv-1 velocities, then the act states */
   double fail_time;     /* the time of a failure (s) */
   double err_last;      /* the last error ratio (estimate / allowed) */
 } VomStepper;

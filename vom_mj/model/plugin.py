@@ -307,7 +307,8 @@ def forcing_config(tables, offsets, tolerance: float | None = None) -> dict[str,
 
 
 def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | None = None,
-                model: mujoco.MjModel | None = None, sensors: bool = False) -> list[str]:
+                model: mujoco.MjModel | None = None, sensors: bool = False,
+                spacing: float | None = None) -> list[str]:
     """Make a spec's forced motion native: one vom.forcing instance and one actuator per forced
     coordinate (`forcing_<name>`: joint transmission on the forced joint, gear 1, no state,
     no limits), whose force is the generalized force giving the prescribed acceleration at every
@@ -323,11 +324,16 @@ def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | 
     The state at t = 0 must be on the prescription (Forcing.initial_posture): the plugin
     warns once per mjData when it is not (vom_mj.sim.simulate raises ForcingError).
     sensors: also an actuator-force sensor `forcing_<name>` per coordinate, so rollout records
-    the forcing loads (N, N m: Forcing.force_history's Q_<name>) in its sensor data."""
+    the forcing loads (N, N m: Forcing.force_history's Q_<name>) in its sensor data.
+    spacing: the knot spacing (s) of sampled analytic prescriptions; default h/2, the stage
+    times of fixed RK4 steps. Variable steps (vom_mj.sim.adaptive) meet the knots nowhere in
+    particular, so they take a finer grid (adaptive.FORCING_SPACING), over which the linear
+    interpolation stays within check_prescription's tolerance."""
     load()
     h = float(timestep if timestep is not None else spec.option.timestep)
     dofs = forcing.dofs(model if model is not None else spec.compile())
-    tables = forcing.native_tables(horizon, h)
+    # native_tables samples on a grid of half its step
+    tables = forcing.native_tables(horizon, h if spacing is None else 2.0 * float(spacing))
     spec.activate_plugin(FORCING_NAME)
     instance = spec.add_plugin(name=FORCING_INSTANCE, plugin_name=FORCING_NAME, active=True)
     instance.config = forcing_config(tables, [f.offset for f in dofs])

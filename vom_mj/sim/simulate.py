@@ -2,7 +2,10 @@
 
 `Simulation` holds a compiled model, its laws and its data; `run` integrates with MuJoCo's RK4
 and records the full state (qpos, qvel, act) at every step so no peak between output samples is
-lost. A run that diverges stops with SimulationDiverged naming the time and the cause.
+lost; with a `tolerance` (timestep = "auto") the steps are error-controlled (`integrate_auto`,
+vom_mj.sim.adaptive: plugins/stepper/) and the rows are the accepted steps, non-uniform in
+time, with their step history. A run that diverges stops with SimulationDiverged naming the
+time and the cause.
 `check_prescription` compares a run's forced coordinates with their prescription afterwards
 (PrescriptionDeviation, a SimulationDiverged, beyond PRESCRIPTION_TOL).
 """
@@ -20,6 +23,7 @@ from ..laws.reference import Laws, References
 from ..model import mjcf as model_stage
 from ..occupant.geometry import geometry
 from ..occupant.parameters import Occupant
+from . import adaptive
 from . import state as state_stage
 
 
@@ -124,12 +128,33 @@ def check_prescription(forcing, m: mujoco.MjModel, times, qpos=None, *,
 
 @dataclass
 class Trajectory:
-    """Recorded states: time (s), qpos, qvel, act, one row per step (t = 0 first)."""
+    """Recorded states: time (s), qpos, qvel, act, one row per step (t = 0 first). An
+    error-controlled run (integrate_auto) also has qacc and act_dot per row (the derivatives,
+    for vom_mj.sim.adaptive.resample) and its step history (adaptive.StepHistory); its rows
+    are then not evenly spaced (`uniform` False) unless `resampled` onto a uniform grid."""
 
     time: np.ndarray
     qpos: np.ndarray
     qvel: np.ndarray
     act: np.ndarray
+    qacc: np.ndarray | None = None
+    act_dot: np.ndarray | None = None
+    history: adaptive.StepHistory | None = None
+    resampled_rows: bool = False
+
+    @property
+    def uniform(self) -> bool:
+        """Whether the rows are evenly spaced as a fixed-step run's (or resampled so)."""
+        return self.history is None or self.resampled_rows
+
+    def resampled(self, m: mujoco.MjModel, times) -> Trajectory:
+        """This error-controlled run's state at `times` (s), by cubic Hermite interpolation
+        (adaptive.resample); the history is kept, qacc and act_dot are not."""
+        steps = adaptive.Steps(self.time, self.qpos, self.qvel, self.act, self.qacc,
+                               self.act_dot, self.history)
+        qpos, qvel, act = adaptive.resample(m, steps, times)
+        return Trajectory(np.asarray(times, dtype=float).copy(), qpos, qvel, act,
+                          history=self.history, resampled_rows=True)
 
 
 PATHS = ("plugin", "reference")
@@ -179,6 +204,27 @@ def integrate(m: mujoco.MjModel, d: mujoco.MjData, steps: int, progress=None,
     return Trajectory(t, qpos, qvel, act)
 
 
+def integrate_auto(m: mujoco.MjModel, d: mujoco.MjData, duration: float,
+                   tolerance: float = adaptive.DEFAULT_TOLERANCE, progress=None,
+                   what: str = "", **options) -> Trajectory:
+    """Integrate for `duration` s from the state in d with error-controlled RK4 steps (C:
+    plugins/stepper/stepper.c; the model's plugins and no Python callback), recording the
+    start and every accepted step with qacc, act_dot and the step history. tolerance:
+    dimensionless, adaptive.TOLERANCE_RANGE (ValueError outside it). options: those of
+    adaptive.run_adaptive (h0, h_max, h_min, fixed, force_reject, max_steps). progress(k) gets
+    the number of m.opt.timestep steps' worth of time covered. SimulationDiverged names the
+    time when the step falls below h_min, a state turns non-finite or runs away."""
+    if not duration > 0:
+        raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
+    h = m.opt.timestep
+    tick = None if progress is None else (lambda seconds: progress(round(seconds / h)))
+    try:
+        s = adaptive.run_adaptive(m, d, d.time + duration, tolerance, progress=tick, **options)
+    except adaptive.StepFailure as exc:
+        raise SimulationDiverged(exc.time, exc.cause + (f" ({what})" if what else "")) from None
+    return Trajectory(s.time, s.qpos, s.qvel, s.act, s.qacc, s.act_dot, s.history)
+
+
 class Simulation:
     """One occupant on one compiled model, its laws and its data.
 
@@ -194,16 +240,28 @@ class Simulation:
     addresses of the forcing actuators), or "python" (mjcb_control, as on the reference path,
     which always uses it). forcing_horizon: time (s) up to which the native model tabulates
     the prescription; `run` rebuilds the model (state kept) when it goes further.
+    tolerance: None (default) steps of `timestep`; a number: error-controlled steps
+    (integrate_auto; timestep is then the first step tried and the step of the comparison
+    and reports' grids), needing path "plugin" and native forcing (the stepper runs in C with
+    no Python callback); a native forcing's analytic prescriptions are then tabulated at
+    adaptive.FORCING_SPACING.
     """
 
     def __init__(self, occ: Occupant, posture: state_stage.Posture | None = None,
                  root: int = 1, root_joint: str = "free", timestep: float = 1e-4,
                  equilibrium: state_stage.Posture | None = None, forcing=None,
                  path: str = "plugin", forcing_path: str | None = None,
-                 forcing_horizon: float = 0.0):
+                 forcing_horizon: float = 0.0, tolerance: float | None = None):
         if path not in PATHS:
             raise ValueError(f"path = {path!r}: allowed values are {', '.join(PATHS)}")
         self.forcing_native = _native_forcing(path, forcing, forcing_path)
+        if tolerance is not None:
+            tolerance = adaptive.check_tolerance(tolerance)
+            if path != "plugin" or (forcing is not None and not self.forcing_native):
+                raise ValueError("tolerance (timestep = 'auto'): error-controlled steps run in C "
+                                 "and need path = 'plugin' with native forcing (got path = "
+                                 f"{path!r}, forcing_path = {forcing_path!r})")
+        self.tolerance = tolerance
         self.forcing_outputs = None
         self._horizon = float(forcing_horizon)
         self.occ = occ
@@ -230,7 +288,8 @@ class Simulation:
         if self.forcing_native:
             from ..model.plugin import add_forcing, forcing_outputs
 
-            add_forcing(spec, self.forcing, self._horizon, model=self.m)
+            add_forcing(spec, self.forcing, self._horizon, model=self.m,
+                        spacing=None if self.tolerance is None else adaptive.FORCING_SPACING)
         m = spec.compile()
         if self.forcing_native:
             self.forcing_outputs = forcing_outputs(m)
@@ -271,10 +330,16 @@ class Simulation:
         with self.installed():
             mujoco.mj_forward(self.m, self.d)
 
-    def run(self, duration: float, progress=None) -> Trajectory:
-        """Integrate for `duration` seconds from the current state; record every step."""
+    def run(self, duration: float, progress=None, **options) -> Trajectory:
+        """Integrate for `duration` seconds from the current state; record every step (with a
+        tolerance: every accepted step; options go to integrate_auto)."""
         if not duration > 0:
             raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
+        if self.tolerance is not None:
+            self._cover(self.d.time + duration)
+            with self.installed():
+                return integrate_auto(self.m, self.d, duration, self.tolerance, progress,
+                                      **options)
         self._cover(self.d.time + round(duration / self.m.opt.timestep) * self.m.opt.timestep)
         with self.installed():
             return integrate(self.m, self.d, round(duration / self.m.opt.timestep), progress)

@@ -1,0 +1,307 @@
+"""Error-controlled steps: the ctypes binding of the C stepper and its Python side.
+
+`run_adaptive` integrates a compiled model (its plugins loaded: vom.occupant, vom.forcing)
+from the state in its mjData with the embedded RK4(3) pair of plugins/stepper/stepper.c (each
+step chosen from an error estimate, rejected steps retried; the stages are MuJoCo's
+mj_forwardSkip and mj_integratePos), returning every accepted step (`Steps`: time, qpos, qvel,
+act and their derivatives qacc, act_dot, the step history). `resample` puts such rows onto any
+times by cubic Hermite interpolation with the recorded derivatives (ball and free joint
+quaternions by a rotation vector relative to each interval's start), for reports that assume
+uniform rows. `check_tolerance` refuses tolerances outside TOLERANCE_RANGE, naming the key.
+
+Units: times and steps in s; the tolerance is dimensionless (stepper.c: each component's local
+error at most tol (1 + |value|) in SI; positions absolute).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import threading
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..model.registration import library_path, load
+
+# Chosen with scripts/step_accuracy.py: every library scenario's head angles within 0.01 deg of
+# a fixed h = 0.025 ms run (README, "timestep = auto").
+DEFAULT_TOLERANCE = 1e-6
+# Allowed tolerances: below 1e-12 round-off in the estimate dominates (steps collapse to h_min);
+# above 1e-2 the estimate no longer describes the error (a stop entry can be stepped over).
+TOLERANCE_RANGE = (1e-12, 1e-2)
+H_MAX = 2e-3        # s: largest step (a 2 ms step still resolves the 80 ms pulses' rise)
+H_MIN = 1e-9        # s: below this the run stops (SimulationDiverged naming the time)
+SAFETY, GROW, SHRINK = 0.9, 5.0, 0.2
+VMAX = 1e5          # runaway velocity (m/s, rad/s), as vom_mj.sim.simulate.integrate
+CHUNK = 4096        # rows per call into C; the arrays grow by this many
+MAX_STEPS = 10_000_000  # accepted steps a run may record (as the scenarios' MAX_STEPS)
+# Knot spacing (s) at which vom_mj.model.plugin.add_forcing samples analytic prescriptions for
+# variable steps (the C forcing interpolates linearly between knots; measured in
+# tests/test_adaptive.py: check_prescription's 1e-6 holds with a margin)
+FORCING_SPACING = 2.5e-5
+
+DONE, FULL, TOO_SMALL, NONFINITE, RUNAWAY, BADARGS = range(6)
+
+
+class StepFailure(RuntimeError):
+    """The stepper stopped before the end: time (s) and cause (vom_mj.sim.simulate turns it
+    into SimulationDiverged)."""
+
+    def __init__(self, time: float, cause: str):
+        super().__init__(f"t = {time:.6g} s: {cause}")
+        self.time = time
+        self.cause = cause
+
+
+class _Stepper(ctypes.Structure):
+    """Mirror of VomStepper (plugins/stepper/stepper.h); its size is checked against C's."""
+
+    _fields_ = [("t_end", ctypes.c_double), ("tol", ctypes.c_double),
+                ("h_min", ctypes.c_double), ("h_max", ctypes.c_double),
+                ("safety", ctypes.c_double), ("grow", ctypes.c_double),
+                ("shrink", ctypes.c_double), ("vmax", ctypes.c_double),
+                ("capacity", ctypes.c_int), ("fixed", ctypes.c_int),
+                ("force_reject", ctypes.c_int), ("pad_", ctypes.c_int),
+                ("h", ctypes.c_double),
+                ("rows", ctypes.c_int), ("rejected", ctypes.c_int),
+                ("status", ctypes.c_int), ("err_index", ctypes.c_int),
+                ("fail_time", ctypes.c_double), ("err_last", ctypes.c_double)]
+
+
+_LIB = None
+_LIB_LOCK = threading.Lock()
+_P = ctypes.POINTER(ctypes.c_double)
+
+
+def _library():
+    """The plugin library's stepper entry (loaded once; the plugins registered first)."""
+    global _LIB
+    with _LIB_LOCK:
+        if _LIB is None:
+            load()
+            lib = ctypes.CDLL(str(library_path()))
+            fn = lib.vom_step_adaptive
+            fn.restype = ctypes.c_int
+            fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Stepper),
+                           _P, _P, _P, _P, _P, _P, _P, ctypes.POINTER(ctypes.c_int)]
+            if lib.vom_stepper_size() != ctypes.sizeof(_Stepper):
+                raise RuntimeError("plugins/stepper/stepper.h and vom_mj/sim/adaptive.py "
+                                   "disagree on VomStepper's layout; rebuild (make install)")
+            _LIB = fn
+        return _LIB
+
+
+def check_tolerance(value, key: str = "tolerance", where: str = "") -> float:
+    """The tolerance as a float; ValueError naming `key` (and `where`) and TOLERANCE_RANGE
+    unless it is a number inside it."""
+    lo, hi = TOLERANCE_RANGE
+    ok = (not isinstance(value, bool) and isinstance(value, (int, float))
+          and math.isfinite(float(value)) and lo <= float(value) <= hi)
+    if not ok:
+        prefix = f"{where}: " if where else ""
+        raise ValueError(f"{prefix}{key} = {value!r}: allowed range is [{lo:g}, {hi:g}] (the "
+                         "error-controlled step's relative tolerance, a number)")
+    return float(value)
+
+
+@dataclass
+class StepHistory:
+    """Per accepted step: the step taken h (s) and the rejected tries before it; totals."""
+
+    h: np.ndarray
+    rejected: np.ndarray
+    tolerance: float
+
+    @property
+    def accepted(self) -> int:
+        return int(self.h.size)
+
+    @property
+    def rejections(self) -> int:
+        return int(self.rejected.sum())
+
+    def summary(self) -> dict:
+        """JSON-ready totals: accepted and rejected steps, smallest/largest/median step (s)."""
+        h = self.h if self.h.size else np.zeros(1)
+        return {"tolerance": self.tolerance, "accepted_steps": self.accepted,
+                "rejected_steps": self.rejections, "h_min_s": float(h.min()),
+                "h_max_s": float(h.max()), "h_median_s": float(np.median(h))}
+
+
+@dataclass
+class Steps:
+    """Accepted steps, the start first: time (k,) s, qpos (k, nq), qvel and qacc (k, nv),
+    act and act_dot (k, na); history (k - 1 steps)."""
+
+    time: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    act: np.ndarray
+    qacc: np.ndarray
+    act_dot: np.ndarray
+    history: StepHistory
+
+
+def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
+                 tolerance: float = DEFAULT_TOLERANCE, *, h0: float | None = None,
+                 h_max: float = H_MAX, h_min: float = H_MIN, fixed: bool = False,
+                 force_reject: int = -1, max_steps: int = MAX_STEPS,
+                 progress=None) -> Steps:
+    """Integrate from the state in d to t_end (s) with error-controlled RK4 steps (fixed=True:
+    steps of h0 with the same stages and no control). h0: the first step to try (default
+    m.opt.timestep). force_reject: tests only, reject accepted step number k once (retried with
+    the same step). progress(seconds) gets the simulated time covered by each chunk. Raises
+    StepFailure (time, cause) when the step falls below h_min, a state turns non-finite or a
+    velocity passes VMAX, and when more than max_steps steps are needed. On return d holds
+    the end state, its forward dynamics computed (sensors skipped)."""
+    check_tolerance(tolerance)
+    fn = _library()
+    nq, nv, na = m.nq, m.nv, m.na
+    h = float(h0 if h0 is not None else m.opt.timestep)
+    s = _Stepper(t_end=float(t_end), tol=float(tolerance), h_min=float(h_min),
+                 h_max=float(h_max), safety=SAFETY, grow=GROW, shrink=SHRINK, vmax=VMAX,
+                 capacity=0, fixed=int(bool(fixed)), force_reject=int(force_reject), h=h)
+    mujoco.mj_forward(m, d)
+    first = (np.array([d.time]), d.qpos[None].copy(), d.qvel[None].copy(), d.act[None].copy(),
+             d.qacc[None].copy(), d.act_dot[None].copy())
+    parts = [first]
+    hs, rej = [], []
+    total = 0
+    while True:
+        cap = min(CHUNK if total < 8 * CHUNK else 4 * CHUNK, max_steps - total)
+        if cap <= 0:
+            raise StepFailure(float(d.time), f"more than {max_steps} accepted steps needed "
+                                             f"(tolerance {tolerance:g}); raise the tolerance "
+                                             "or shorten the run")
+        arrays = (np.empty(cap), np.empty((cap, nq)), np.empty((cap, nv)), np.empty((cap, na)),
+                  np.empty((cap, nv)), np.empty((cap, na)))
+        hist_h, hist_r = np.empty(cap), np.empty(cap, dtype=np.intc)
+        s.capacity = cap
+        t_start = float(d.time)
+        status = fn(m._address, d._address, ctypes.byref(s),
+                    *(a.ctypes.data_as(_P) for a in arrays), hist_h.ctypes.data_as(_P),
+                    hist_r.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+        k = s.rows
+        parts.append(tuple(a[:k] for a in arrays))
+        hs.append(hist_h[:k])
+        rej.append(hist_r[:k])
+        total += k
+        if s.force_reject >= 0:
+            s.force_reject = -1 if k > s.force_reject else s.force_reject - k
+        if progress is not None:
+            progress(float(d.time) - t_start)
+        if status == DONE:
+            break
+        if status == FULL:
+            continue
+        cause = {TOO_SMALL: f"the error-controlled step fell below {h_min:g} s (error "
+                            f"{s.err_last:.3g} of the tolerance {tolerance:g} at the smallest "
+                            "step): the motion is not smooth here",
+                 NONFINITE: "non-finite acceleration or state at the smallest step",
+                 RUNAWAY: f"a velocity exceeded {VMAX:g}",
+                 BADARGS: "bad stepper options"}.get(status, f"stepper status {status}")
+        raise StepFailure(float(s.fail_time), cause)
+    cols = [np.concatenate([p[i] for p in parts]) for i in range(6)]
+    history = StepHistory(np.concatenate(hs), np.concatenate(rej).astype(int), float(tolerance))
+    return Steps(*cols, history=history)
+
+
+# ---------------------------------------------------------------------------------------------
+# Resampling: cubic Hermite with the recorded derivatives
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+def _quat_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vector (rad) of unit quaternions (w, x, y, z), the shorter way round."""
+    q = np.where(q[..., :1] < 0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1)
+    angle = 2.0 * np.arctan2(s, q[..., 0])
+    scale = np.where(s > 1e-300, angle / np.where(s > 1e-300, s, 1.0), 2.0)
+    return v * scale[..., None]
+
+
+def _quat_exp(r: np.ndarray) -> np.ndarray:
+    a = np.linalg.norm(r, axis=-1)
+    half = 0.5 * a
+    k = np.where(a > 1e-300, np.sin(half) / np.where(a > 1e-300, a, 1.0), 0.5)
+    return np.concatenate([np.cos(half)[..., None], r * k[..., None]], axis=-1)
+
+
+def _jr_inv(theta: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """d theta / dt for q = q0 exp(theta) turning at body angular velocity w: the inverse right
+    Jacobian of SO(3), J_r^-1(theta) w = w + theta x w / 2 + c theta x (theta x w)."""
+    a = np.linalg.norm(theta, axis=-1)
+    small = a < 1e-4
+    safe = np.where(small, 1.0, a)
+    c = np.where(small, 1.0 / 12.0 + a * a / 720.0,
+                 1.0 / safe**2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)))
+    tw = np.cross(theta, w)
+    return w + 0.5 * tw + c[..., None] * np.cross(theta, tw)
+
+
+def _hermite(s, h, y0, d0, y1, d1):
+    s = s[:, None]
+    h = h[:, None]
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * d0
+            + (-2 * s3 + 3 * s2) * y1 + (s3 - s2) * h * d1)
+
+
+def resample(m: mujoco.MjModel, steps: Steps, times) -> tuple[np.ndarray, ...]:
+    """(qpos, qvel, act) of accepted steps at `times` (s, inside [time[0], time[-1]]): cubic
+    Hermite per interval from the values and the derivatives at its ends (qpos with qvel,
+    qvel with qacc, act with act_dot, clamped to actrange where limited); a ball or free
+    joint's quaternion as q0 exp(theta(t)), theta Hermite from 0 to log(q0^-1 q1) with the
+    body angular velocities mapped by the inverse right Jacobian. Exact at the steps'
+    times; error O(h^4) in between for smooth motion."""
+    t = np.asarray(steps.time, dtype=float)
+    x = np.asarray(times, dtype=float)
+    if t.size < 2:
+        return steps.qpos[:1].repeat(x.size, 0), steps.qvel[:1].repeat(x.size, 0), \
+            steps.act[:1].repeat(x.size, 0)
+    if x.size and (x.min() < t[0] - 1e-12 or x.max() > t[-1] + 1e-12):
+        raise ValueError(f"resample: times [{x.min():.6g}, {x.max():.6g}] s outside the "
+                         f"steps' [{t[0]:.6g}, {t[-1]:.6g}] s")
+    i = np.clip(np.searchsorted(t, x, side="right") - 1, 0, t.size - 2)
+    h = t[i + 1] - t[i]
+    s = np.clip((x - t[i]) / h, 0.0, 1.0)
+    qv, qa = steps.qvel, steps.qacc
+    qvel = _hermite(s, h, qv[i], qa[i], qv[i + 1], qa[i + 1])
+    act = _hermite(s, h, steps.act[i], steps.act_dot[i], steps.act[i + 1], steps.act_dot[i + 1])
+    for a in range(m.nu):
+        adr, num = int(m.actuator_actadr[a]), int(m.actuator_actnum[a])
+        if adr >= 0 and m.actuator_actlimited[a]:
+            lo, hi = m.actuator_actrange[a]
+            act[:, adr:adr + num] = np.clip(act[:, adr:adr + num], lo, hi)
+    qpos = np.empty((x.size, m.nq))
+    q0, q1 = steps.qpos[i], steps.qpos[i + 1]
+    free, ball = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)
+    for j in range(m.njnt):
+        kind, qa_, va = int(m.jnt_type[j]), int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+        if kind == free:  # position: world-frame velocity, then the quaternion
+            sl = slice(qa_, qa_ + 3)
+            qpos[:, sl] = _hermite(s, h, q0[:, sl], qv[i, va:va + 3], q1[:, sl],
+                                   qv[i + 1, va:va + 3])
+            qa_, va = qa_ + 3, va + 3
+        if kind in (free, ball):
+            a0, a1 = q0[:, qa_:qa_ + 4], q1[:, qa_:qa_ + 4]
+            a0 = a0 / np.linalg.norm(a0, axis=1)[:, None]
+            conj = a0 * np.array([1.0, -1.0, -1.0, -1.0])
+            theta1 = _quat_log(_quat_mul(conj, a1 / np.linalg.norm(a1, axis=1)[:, None]))
+            w0, w1 = qv[i, va:va + 3], qv[i + 1, va:va + 3]
+            theta = _hermite(s, h, np.zeros_like(theta1), w0, theta1, _jr_inv(theta1, w1))
+            qpos[:, qa_:qa_ + 4] = _quat_mul(a0, _quat_exp(theta))
+        else:
+            qpos[:, qa_] = _hermite(s, h, q0[:, qa_:qa_ + 1], qv[i, va:va + 1],
+                                    q1[:, qa_:qa_ + 1], qv[i + 1, va:va + 1])[:, 0]
+    return qpos, qvel, act
