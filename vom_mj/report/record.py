@@ -6,6 +6,12 @@ kinematics it adds (`body_omega`, `head_kinematics`: angular velocity and accele
 rates), the angle helpers (`continuous_euler`: Euler histories made continuous across the
 +-90 deg pitch branch and 2 pi wraps; `euler_rates`; `direction`: a heading in words), and the
 report constants (DEG, IN, EULER, OMEGA). The tables (tables.py) and plots (plots.py) read it.
+
+Every report assumes evenly spaced rows (CSV rows every output interval, finite-difference
+rates, CFC filters, ISO-MME channels). An error-controlled run (timestep = "auto") records
+uneven accepted steps; `Record.of` resamples them onto the uniform grid of the scenario's
+(nominal) timestep by cubic Hermite interpolation (vom_mj.sim.adaptive.resample) and keeps the
+accepted steps in `steps` (the forcing deviation and the summary's step_control use them).
 """
 
 from __future__ import annotations
@@ -86,20 +92,36 @@ class Record:
     cextra: dict = field(default_factory=dict)
     cols: dict = field(default_factory=dict)     # output columns, filled by write_all
     ccols: dict = field(default_factory=dict)
+    steps: object = None    # an error-controlled run's accepted steps (traj: resampled)
 
     @classmethod
     def of(cls, prep, traj, ctraj=None) -> Record:
+        steps = None
+        if not traj.uniform:
+            steps = traj
+            traj = traj.resampled(prep.sim.m, uniform_grid(traj.time[0], traj.time[-1],
+                                                           prep.scenario.timestep))
         res = results.histories(prep.sim, traj, every=1)
         extra = head_kinematics(res["time"], continuous_euler(res["euler"][:, -1]),
                                 body_omega(prep.sim.m, traj, prep.sim.laws.layout.head))
         rec = cls(prep.scenario, prep.drive, prep.sim, traj, res, extra,
-                  prep.forcing.deviation(prep.sim.m, traj))
+                  prep.forcing.deviation(prep.sim.m, steps if steps is not None else traj),
+                  steps=steps)
         if ctraj is not None:
             rec.csim, rec.ctraj = prep.comparison, ctraj
             rec.cres = cmp.histories(prep.comparison, ctraj)
             rec.cextra = head_kinematics(rec.cres["time"], continuous_euler(rec.cres["head_euler"]),
                                          rec.cres["head_omega"])
         return rec
+
+
+def uniform_grid(start: float, end: float, step: float) -> np.ndarray:
+    """Times start, start + step, ... up to end (s), the last exactly end (a remainder
+    shorter than step / 1000 joins the last interval)."""
+    count = max(1, math.ceil((end - start) / step - 1e-3))
+    grid = start + np.arange(count + 1) * step
+    grid[-1] = end
+    return grid
 
 
 def body_omega(m: mujoco.MjModel, traj, body: int) -> np.ndarray:

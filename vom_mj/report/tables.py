@@ -273,6 +273,7 @@ def summary(rec: Record, vcols: dict, ccols: dict) -> dict:
             "parameters": _plain(scn.doc.get("parameters", {})),
             "initial": _plain(scn.doc.get("initial", {})),
             "simulation_path": getattr(rec.sim, "path", "reference"),
+            "step_control": _step_control(rec),
         },
         "conventions": "Bowman: x forward, y right, z down; flexion negative pitch, lean right "
                        "positive roll, turn right positive yaw; SI units, angles in degrees "
@@ -280,6 +281,16 @@ def summary(rec: Record, vcols: dict, ccols: dict) -> dict:
         "vom": vom_summary(rec, vcols),
         "comparison": comparison_summary(rec, ccols),
     }
+
+
+def _step_control(rec: Record) -> dict:
+    """Fixed steps, or an error-controlled run's step history (accepted and rejected steps,
+    smallest, largest and median step in s) and how its rows were made uniform."""
+    if rec.steps is None:
+        return {"timestep": "fixed"}
+    return {"timestep": "auto", **rec.steps.history.summary(),
+            "rows": "the accepted steps resampled onto a uniform grid of timestep_s (cubic "
+                    "Hermite with the recorded derivatives); peaks and contacts from that grid"}
 
 
 def _plain(obj):

@@ -19,7 +19,7 @@ from ...occupant import units as occ_units
 from ...occupant.units import ParameterError
 from .excitations import EXCITATIONS
 from .memo import _CACHE_LOCK, _OCCUPANTS
-from .settings import CAMERAS, TOP_KEYS, _apply, _flatten, _set_path, resolve
+from .settings import CAMERAS, TOP_KEYS, _apply, _flatten, _set_path, resolve, step_mode
 from .values import ScenarioError, _bytes, _positive, _show_s
 
 
@@ -98,6 +98,9 @@ class Scenario:
     comparison: bool
     video: bool
     origins: dict = field(default_factory=dict)  # {dotted key: '--set key=value'}
+    # timestep = "auto": the error-controlled steps' tolerance (timestep is then the nominal
+    # step, settings.NOMINAL_TIMESTEP); None: fixed steps of timestep
+    tolerance: float | None = None
 
     @property
     def where(self) -> str:
@@ -149,7 +152,8 @@ def from_dict(doc: dict, path: Path | None = None, where: str | None = None,
     base = path.parent if path is not None else None
     occ = occupant_for(doc, base, where, origins)
     duration = _positive(at("duration"), doc.get("duration", "150 ms"), "s")
-    timestep = _positive(at("timestep"), doc.get("timestep", "0.1 ms"), "s")
+    raw_step, tolerance = step_mode(doc, lambda key: _origin(key, origins, where))
+    timestep = _positive(at("timestep"), raw_step, "s")
     if timestep > duration:
         raise ScenarioError(f"{at('timestep')} = {occ_units._show(doc.get('timestep'))}: "
                             f"allowed range is <= duration ({_show_s(duration)})")
@@ -204,7 +208,7 @@ def from_dict(doc: dict, path: Path | None = None, where: str | None = None,
                     source=doc.get("source", ""), path=path, doc=doc, occupant=occ,
                     duration=duration, timestep=timestep, output_interval=interval,
                     camera=camera, comparison=flags["comparison"], video=flags["video"],
-                    origins=origins)
+                    origins=origins, tolerance=tolerance)
 
 
 def load(name_or_path, sets=()) -> Scenario:

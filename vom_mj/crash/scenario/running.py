@@ -103,9 +103,14 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
             # drive.references: the posture whose elastic references hold the head at rest
             # under gravity ([initial] rest = true; None: the starting posture's own)
             sim = forcing.simulation(scn.occupant, drive.posture, timestep=scn.timestep,
-                                     forcing_horizon=scn.duration, equilibrium=drive.references)
+                                     forcing_horizon=scn.duration, equilibrium=drive.references,
+                                     tolerance=scn.tolerance)
             posture = sim.posture
         else:
+            if scn.tolerance is not None:  # batch runs roll out fixed steps (mujoco.rollout)
+                raise ScenarioError(f"{scn.origins.get('timestep', where)}: timestep = \"auto\": "
+                                    "sweeps and batch runs cannot take error-controlled steps "
+                                    "yet; give a fixed timestep (e.g. \"0.1 ms\")")
             sim = None
             root = forcing.model_options().get("root", 1)
             m = kinematic_model(scn.occupant, root=root, root_joint="bowman")

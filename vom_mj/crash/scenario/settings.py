@@ -2,7 +2,8 @@
 
 The built-in scenarios (SCENARIO_DIR: vom_mj/crash/scenarios/, `builtin_names`), which file a
 name means (`resolve`; the rule: the package docstring), the scenario file's top-level keys
-(TOP_KEYS, CAMERAS) and `--set key=value` items (parse_value, apply_sets, `_apply` with the
+(TOP_KEYS, CAMERAS), the step mode (`step_mode`: a fixed timestep, or "auto" with its
+tolerance) and `--set key=value` items (parse_value, apply_sets, `_apply` with the
 origins that let errors name the item), with the dotted-key paths they write.
 """
 
@@ -14,14 +15,48 @@ import tomllib
 from pathlib import Path
 
 from ...occupant import parameters as params_stage
+from ...occupant import units as occ_units
 from .values import ScenarioError
 
 # The scenario files: package data of vom_mj.crash.scenarios.
 SCENARIO_DIR = Path(__file__).parent.parent / "scenarios"
 TOP_KEYS = {"name", "title", "section", "source", "occupant", "duration", "timestep",
-            "output_interval", "camera", "comparison", "video", "parameters", "initial",
-            "excitation"}
+            "tolerance", "output_interval", "camera", "comparison", "video", "parameters",
+            "initial", "excitation"}
 CAMERAS = ("side", "front", "oblique", "top")
+# timestep = "auto": error-controlled steps (vom_mj.sim.adaptive); the scenario's timestep is
+# then this nominal step: the first step tried, the comparison model's step and the grid the
+# reports resample the accepted steps onto (output_interval must be a whole number of it).
+AUTO = "auto"
+NOMINAL_TIMESTEP = "0.1 ms"
+
+
+def step_mode(doc: dict, origin) -> tuple[object, float | None]:
+    """(timestep as written, tolerance) of a scenario document: a fixed step and None, or for
+    timestep = "auto" the NOMINAL_TIMESTEP and the tolerance (key `tolerance`, dimensionless,
+    default vom_mj.sim.adaptive.DEFAULT_TOLERANCE, range adaptive.TOLERANCE_RANGE).
+    origin(key) names who wrote a key (the file or the --set item). ScenarioError for a bad
+    tolerance, or a tolerance with a fixed step."""
+    from ...sim import adaptive
+
+    raw = doc.get("timestep", NOMINAL_TIMESTEP)
+    tolerance = doc.get("tolerance")
+    if isinstance(raw, str) and raw.strip().lower() == AUTO:
+        if tolerance is None:
+            return NOMINAL_TIMESTEP, adaptive.DEFAULT_TOLERANCE
+        try:
+            return NOMINAL_TIMESTEP, adaptive.check_tolerance(tolerance)
+        except ValueError:
+            lo, hi = adaptive.TOLERANCE_RANGE
+            raise ScenarioError(f"{origin('tolerance')}: tolerance = "
+                                f"{occ_units._show(tolerance)}: allowed range is [{lo:g}, {hi:g}] "
+                                "(a number: the error-controlled step's relative tolerance, "
+                                'with timestep = "auto")') from None
+    if tolerance is not None:
+        raise ScenarioError(f"{origin('tolerance')}: tolerance = {occ_units._show(tolerance)}: "
+                            'applies only with timestep = "auto" (the timestep is '
+                            f"{occ_units._show(raw)}); remove it or set timestep = \"auto\"")
+    return raw, None
 
 
 def builtin_names() -> list[str]:
