@@ -300,6 +300,11 @@ class Simulation:
         self.m, self.d = m, d
         self.laws = _PluginLaws(self, m, self.occ, refs)
 
+    def _install_laws(self):
+        """The context that hooks the reference laws into MuJoCo (nothing on the plugin path:
+        the model carries them); a subclass adds its own (vom_mj.sim.vehicle: the contacts)."""
+        return self.laws.install()
+
     def _spec(self, forces: str, refs: References | None) -> mujoco.MjSpec:
         """The MjSpec of this simulation's model (vom_mj.model.mjcf.build_spec with its options);
         a subclass adds to it (vom_mj.sim.vehicle: the vehicle, its belts and contacts)."""
@@ -316,7 +321,7 @@ class Simulation:
     @contextlib.contextmanager
     def installed(self):
         with contextlib.ExitStack() as stack:
-            stack.enter_context(self.laws.install())
+            stack.enter_context(self._install_laws())
             if self.forcing is not None and self.forcing_native:
                 # the model imposes it; only the start is checked here (the plugin would warn)
                 self._cover(self.d.time)

@@ -14,7 +14,6 @@ carries the reference posture in `references`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,7 @@ from ...sim import measured as measured_stage
 from ...sim import prescription
 from ...sim import state as state_stage
 from ...sim.prescription import Function
+from .drive import Drive
 from .responses import _haversine, _pulse_response, _remember_last, _segments, car_yaw
 from .values import (
     MIN_FEATURE_STEPS,
@@ -40,23 +40,7 @@ from .values import (
     _show_s,
     check_resolvable,
 )
-
-
-@dataclass
-class Drive:
-    """What an excitation makes of a scenario: forced coordinates of VOM's `element` and of
-    the comparison torso, VOM's initial posture, the comparison's initial posture, notes;
-    references: the posture whose elastic references the simulation takes (Simulation's
-    `equilibrium`), None for the initial posture's own (a start at rest sets it)."""
-
-    element: int
-    vom: dict
-    comparison: dict
-    posture: object
-    comparison_posture: cmp.ComparisonPosture
-    description: str
-    notes: dict = field(default_factory=dict)
-    references: object = None
+from .vehicle import excite_vehicle
 
 
 def _comparison_posture(coords: dict, neck=None, neck_rates=None):
@@ -489,3 +473,6 @@ def _at_rest(excite):
 EXCITATIONS = {name: _at_rest(f) for name, f in (
     ("pitch_rebound", excite_pitch_rebound), ("lateral_pulse", excite_lateral_pulse),
     ("car_yaw", excite_car_yaw), ("table", excite_table), ("measured", excite_measured))}
+# The occupant in a vehicle, driven by its pulse alone (it builds its own simulation; a start
+# at rest is its settling, so `[initial] rest` does not apply).
+EXCITATIONS["vehicle"] = excite_vehicle

@@ -99,7 +99,15 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
         forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
                                         where=f"{where}: excitation")
         forcing.check_timestep(scn.timestep, scn.duration)
-        if simulation:
+        if simulation and drive.build is not None:
+            # a kind with a model of its own (vehicle): it builds and starts its simulation
+            sim = drive.build(forcing, scn.timestep, scn.duration)
+            posture = sim.posture
+        elif drive.build is not None:
+            raise ScenarioError(f"{where}: excitation kind {table['kind']!r} cannot run as a "
+                                "batch case yet (sweeps compile the occupant's model alone); "
+                                "run it with `vom run`")
+        elif simulation:
             # drive.references: the posture whose elastic references hold the head at rest
             # under gravity ([initial] rest = true; None: the starting posture's own)
             sim = forcing.simulation(scn.occupant, drive.posture, timestep=scn.timestep,

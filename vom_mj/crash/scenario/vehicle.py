@@ -1,0 +1,178 @@
+"""The excitation kind `vehicle`: the occupant on a seat, in belts, against the interior of a
+vehicle file, moved by the vehicle's crash pulse alone (vom_mj.sim.vehicle; issue 12).
+
+Keys of [excitation] (kind = "vehicle"):
+    vehicle    a vehicle file: a shipped name (`nbdl-sled`, ...; vom_mj/occupant/data/vehicle-*)
+               or a path relative to the scenario file
+    settle     settling time under gravity before the crash (default "0.5 s"; "0 s": none)
+    [excitation.pulse]    the vehicle's velocity change, one of
+        shape = "half-sine":  delta_v = ["x mph", "y mph"] (vehicle frame at t = 0; signed: a
+                              frontal crash slows the vehicle, delta_v x < 0), duration, start
+        shape = "trapezoid":  the same and rise (ramp time)
+        shape = "table":      t = [...] with time_unit, ax = [...], ay = [...] with unit
+                              (e.g. "g", "m/s**2"); linear between knots
+        shape = "none":       no translation (a yaw-only crash)
+    [excitation.yaw]      optional car yaw about the vehicle frame's origin (thesis §10.5):
+        acceleration = "120 rad/s**2", until = "0.06 s", then = "-4.24 rad/s**2" (until the
+        yaw rate is 0)
+The vehicle starts at rest (the frame moving with it before the crash); nothing of the
+occupant is forced, and there is no comparison model.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ...occupant import units as occ_units
+from ...occupant.vehicle import load_vehicle
+from ...sim import pulse as pulse_stage
+from ...sim.prescription import ForcingError, Function
+from .drive import Drive
+from .responses import car_yaw
+from .values import ScenarioError, _number, _positive, _reject_unknown
+
+G = 9.80665
+
+
+def _vehicle(scn, value, where: str):
+    if not isinstance(value, str) or not value.strip():
+        raise ScenarioError(f"{where}.vehicle = {occ_units._show(value)}: a vehicle file (a "
+                            "shipped name like 'nbdl-sled' or a path) is required")
+    path = Path(value)
+    if not path.is_absolute() and scn.path is not None and (scn.path.parent / path).is_file():
+        value = str(scn.path.parent / path)
+    try:
+        return load_vehicle(value)
+    except occ_units.ParameterError as exc:
+        raise ScenarioError(f"{where}.vehicle: {exc}") from None
+
+
+def _pair(where: str, value, unit: str) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise ScenarioError(f"{where} = {occ_units._show(value)}: two values with units "
+                            f"(x, y in the vehicle frame), like ['-15 mph', '0 mph']")
+    return _number(f"{where}[0]", value[0], unit), _number(f"{where}[1]", value[1], unit)
+
+
+def _pulse(table, where: str, duration: float) -> dict:
+    """The vehicle's x and y prescriptions from [excitation.pulse]."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where} = {occ_units._show(table)}: a table with shape = "
+                            "'half-sine', 'trapezoid', 'table' or 'none' is required")
+    shape = table.get("shape")
+    try:
+        if shape in ("half-sine", "trapezoid"):
+            allowed = {"shape", "delta_v", "duration", "start"} | (
+                {"rise"} if shape == "trapezoid" else set())
+            _reject_unknown(where, table, allowed)
+            if "delta_v" not in table or "duration" not in table:
+                raise ScenarioError(f"{where}: shape = {shape!r} needs delta_v and duration")
+            dv = _pair(f"{where}.delta_v", table["delta_v"], "m/s")
+            big_t = _positive(f"{where}.duration", table["duration"], "s")
+            start = _number(f"{where}.start", table.get("start", 0.0), "s")
+            if start < 0:
+                raise ScenarioError(f"{where}.start = {table['start']!r}: allowed range is "
+                                    ">= 0 s")
+            if start + big_t > duration + 1e-12 and start >= duration:
+                raise ScenarioError(f"{where}.start = {table.get('start')!r}: the pulse starts "
+                                    f"after the run ends ({duration:.6g} s)")
+            out = {}
+            for name, v in zip(("vehicle_x", "vehicle_y"), dv):
+                if v == 0.0:
+                    continue
+                if shape == "half-sine":
+                    out[name] = pulse_stage.half_sine(v, big_t, start)
+                else:
+                    rise = _positive(f"{where}.rise", table.get("rise"), "s")
+                    out[name] = pulse_stage.trapezoid(v, big_t, rise, start)
+            return out
+        if shape == "table":
+            _reject_unknown(where, table, {"shape", "t", "time_unit", "ax", "ay", "unit"})
+            unit = table.get("unit", "m/s**2")
+            factor = occ_units.unit_factor(unit, "m/s**2") if unit != "g" else G
+            tf = occ_units.unit_factor(table.get("time_unit", "s"), "s")
+            t = table.get("t")
+            if not isinstance(t, list):
+                raise ScenarioError(f"{where}.t: a list of times is required")
+            out = {}
+            for name, key in (("vehicle_x", "ax"), ("vehicle_y", "ay")):
+                if key in table:
+                    a = table[key]
+                    if not isinstance(a, list) or any(
+                            isinstance(v, bool) or not isinstance(v, (int, float)) for v in a):
+                        raise ScenarioError(f"{where}.{key}: a list of numbers in {unit} is "
+                                            "required")
+                    out[name] = pulse_stage.acceleration_table(
+                        [tf * float(v) for v in t], [factor * float(v) for v in a],
+                        where=f"{where}.{key}")
+            if not out:
+                raise ScenarioError(f"{where}: shape = 'table' needs ax or ay")
+            return out
+        if shape == "none":
+            _reject_unknown(where, table, {"shape"})
+            return {}
+    except occ_units.ParameterError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    except ForcingError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    raise ScenarioError(f"{where}.shape = {occ_units._show(shape)}: allowed values are "
+                        "half-sine, trapezoid, table, none")
+
+
+def _yaw(table, where: str) -> Function:
+    _reject_unknown(where, table, {"acceleration", "until", "then"})
+    acc1 = _number(f"{where}.acceleration", table.get("acceleration"), "rad/s**2")
+    t_r = _positive(f"{where}.until", table.get("until"), "s")
+    acc2 = _number(f"{where}.then", table.get("then", 0.0), "rad/s**2")
+    if acc1 * acc2 > 0:
+        raise ScenarioError(f"{where}.then = {table.get('then')!r}: must slow the yaw down "
+                            "(opposite sign to acceleration) or be 0")
+    psi, rate, accel, _ = car_yaw(acc1, t_r, acc2)
+    return Function(psi, rate, accel, f"car yaw {acc1:.4g} rad/s^2 until {t_r:.4g} s, then "
+                                      f"{acc2:.4g} rad/s^2")
+
+
+def excite_vehicle(scn, table: dict, posture) -> Drive:
+    """The occupant in the vehicle file's seat and belts, driven by its pulse alone (see the
+    module docstring)."""
+    from ...sim import vehicle as vehicle_stage
+
+    where = f"{scn.where}: excitation"
+    _reject_unknown(where, table, {"kind", "vehicle", "settle", "pulse", "yaw"})
+    vehicle = _vehicle(scn, table.get("vehicle"), where)
+    try:
+        vehicle.check_bodies(list(_body_names(scn.occupant)))
+    except occ_units.ParameterError as exc:
+        raise ScenarioError(f"{where}.vehicle: {exc}") from None
+    settle = _number(f"{where}.settle", table.get("settle", "0.5 s"), "s")
+    if settle < 0:
+        raise ScenarioError(f"{where}.settle = {table['settle']!r}: allowed range is >= 0 s")
+    coords = _pulse(table.get("pulse", {"shape": "none"}), f"{where}.pulse", scn.duration)
+    if "yaw" in table:
+        coords["vehicle_yaw"] = _yaw(table["yaw"], f"{where}.yaw")
+    seated = vehicle_stage.seated_posture(scn.occupant, vehicle.seat)
+    text = (f"vehicle {vehicle.name} ({vehicle.where}): "
+            + ("; ".join(f"{k} {p.describe()}" for k, p in coords.items()) or "at rest"))
+    notes = {"vehicle": vehicle.where, "settle_s": settle}
+
+    def build(forcing, timestep: float, horizon: float, path: str = "plugin"):
+        sim = vehicle_stage.VehicleSimulation(scn.occupant, vehicle, seated, forcing=forcing,
+                                              timestep=timestep, path=path,
+                                              forcing_horizon=horizon)
+        if settle > 0:
+            settled = vehicle_stage.settle(scn.occupant, vehicle, seated, path=path,
+                                           timestep=timestep, duration=settle)
+            vehicle_stage.start_settled(sim, settled)
+            notes["settled"] = {"speed": settled.speed, "reused": settled.reused}
+        return sim
+
+    full = vehicle_stage.vehicle_forcing(coords, where=where).prescriptions
+    return Drive(vehicle_stage.PELVIS, dict(full), {}, seated, None, text, notes, build=build)
+
+
+def _body_names(occ):
+    yield "head"
+    for i, e in enumerate(occ.elements, 1):
+        yield f"element{i}"
+        if e.name:
+            yield e.name

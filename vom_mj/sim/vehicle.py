@@ -1,0 +1,330 @@
+"""The occupant in a vehicle: a free occupant on a seat, in belts, against the interior, moved by
+the vehicle's forced coordinates alone (issue 12).
+
+`VehicleSimulation(occ, vehicle, forcing=...)` is a vom_mj.sim.simulate.Simulation whose model
+is the occupant (free root joint; root element the pelvis) plus the vehicle of
+vom_mj.model.vehicle: its forcing prescribes vehicle_x .. vehicle_roll (vom_mj.sim.pulse makes
+them from a crash pulse); nothing of the occupant is forced. Both force paths: on the plugin
+path the occupant laws and the contacts are engine plugins, on the reference path Python
+callbacks; the belts are MuJoCo tendon springs on both.
+
+The initial posture is the seated one (`seated_posture`: torso and head at the seat's
+recline, each joint at its neutral frame, the pelvis where the vehicle file puts it); the belts'
+free lengths are their taut path lengths there plus their slack. `settle` then lets it sink
+into the seat under gravity with the vehicle at rest, and its end state is kept (in this
+process, by model and posture) and reused as the crash's start.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..laws import kinematics as kin
+from ..laws.contact import ContactLaws
+from ..laws.contact import install as install_contacts
+from ..laws.reference import Laws
+from ..model import mjcf as model_stage
+from ..model import vehicle as vehicle_model
+from ..model.contact import add_contacts
+from . import state as state_stage
+from .simulate import Simulation, SimulationDiverged, Trajectory
+
+PELVIS = 3  # the root element of a seated occupant
+
+
+def _neutral_matrix(joint) -> np.ndarray:
+    """N of a joint's neutral frame (identity for a straight joint)."""
+    neutral = getattr(joint, "neutral", None)
+    if neutral is None or not any(neutral):
+        return np.eye(3)
+    maker = getattr(kin, "neutral_matrix", None)
+    if maker is not None:
+        return maker(neutral)
+    return kin.matrix_from_euler(*neutral)
+
+
+def seated_posture(occ, seat) -> state_stage.Posture:
+    """The posture at t = 0 in the seat: elements 1 .. 3 and the head pitched by the seat's
+    recline, every lower element at its joint's neutral frame from the one above (A_(i+1) =
+    N_i A_i), neck straight at l_eq, at rest; element 1's position such that the pelvis mass
+    centre is at seat.pelvis (Bowman inertial = vehicle frame at t = 0)."""
+    n = occ.n
+    mats = [kin.matrix_from_euler(0.0, seat.recline, 0.0)]
+    for i in range(1, n):
+        mats.append(_neutral_matrix(occ.joints[i - 1]) @ mats[-1])
+    euler = np.zeros((n + 1, 3))
+    for k, a in enumerate(mats):
+        euler[k] = kin.euler_from_matrix(a)
+    euler[n] = kin.euler_from_matrix(mats[0])
+    posture = state_stage.Posture(euler=euler, euler_rates=np.zeros((n + 1, 3)),
+                                  neck=np.array([occ.neck.l_eq, 0.0, 0.0]))
+    m, d = _occupant_model(occ)
+    state_stage.apply(m, d, occ, posture)
+    chest = kin.C @ d.xpos[_body(m, "element1")]
+    pelvis = kin.C @ d.xpos[_body(m, f"element{PELVIS}")]
+    posture.position = np.asarray(seat.pelvis, dtype=float) - (pelvis - chest)
+    return posture
+
+
+def _body(m, name: str) -> int:
+    return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+
+
+def _occupant_model(occ):
+    """The occupant alone (free root at the pelvis, reference forces), for postures."""
+    from .simulate import kinematic_data, kinematic_model
+
+    m = kinematic_model(occ, root=PELVIS, root_joint="free")
+    return m, kinematic_data(m)
+
+
+def copy_occupant_state(src_m, src_d, m, d) -> None:
+    """Copy every joint's qpos and qvel of src (an occupant model) to the joint of the same
+    name in m (the occupant with its vehicle)."""
+    sizes = {mujoco.mjtJoint.mjJNT_FREE: (7, 6), mujoco.mjtJoint.mjJNT_BALL: (4, 3),
+             mujoco.mjtJoint.mjJNT_SLIDE: (1, 1), mujoco.mjtJoint.mjJNT_HINGE: (1, 1)}
+    for j in range(src_m.njnt):
+        name = mujoco.mj_id2name(src_m, mujoco.mjtObj.mjOBJ_JOINT, j)
+        k = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if k < 0:
+            raise ValueError(f"joint {name!r} of the occupant is not in the vehicle model")
+        nq, nv = sizes[mujoco.mjtJoint(int(src_m.jnt_type[j]))]
+        a, b = int(src_m.jnt_qposadr[j]), int(m.jnt_qposadr[k])
+        d.qpos[b:b + nq] = src_d.qpos[a:a + nq]
+        a, b = int(src_m.jnt_dofadr[j]), int(m.jnt_dofadr[k])
+        d.qvel[b:b + nv] = src_d.qvel[a:a + nv]
+
+
+class VehicleSimulation(Simulation):
+    """An occupant in a vehicle (see the module docstring).
+
+    occ: the Occupant; vehicle: a vom_mj.occupant.vehicle.Vehicle; posture: the occupant's
+    posture at t = 0 (default `seated_posture`); forcing: a vom_mj.sim.forcing.Forcing of the
+    vehicle's coordinates (None: the vehicle stays at rest); path, forcing_path,
+    forcing_horizon, timestep, tolerance: as Simulation."""
+
+    def __init__(self, occ, vehicle, posture: state_stage.Posture | None = None, forcing=None,
+                 timestep: float = 1e-4, path: str = "plugin", forcing_path: str | None = None,
+                 forcing_horizon: float = 0.0, tolerance: float | None = None):
+        from .simulate import _native_forcing
+
+        if path not in ("plugin", "reference"):
+            raise ValueError(f"path = {path!r}: allowed values are plugin, reference")
+        self.vehicle = vehicle
+        self.tolerance = tolerance  # error-controlled steps (Simulation); None: fixed steps
+        self.occ = occ
+        self.path = path
+        self.forcing = forcing
+        self.forcing_native = _native_forcing(path, forcing, forcing_path)
+        self.forcing_outputs = None
+        self._horizon = float(forcing_horizon)
+        self._options = {"root": PELVIS, "root_joint": "free", "timestep": timestep}
+        self.posture = posture or seated_posture(occ, vehicle.seat)
+        self.pairs = vehicle_model.contact_pairs(vehicle, occ)
+        self.contacts = None  # the reference path's ContactLaws while installed
+        # Belt free lengths: their taut path at the initial posture plus the slack.
+        self._free = None
+        m = self._spec("reference", None).compile()
+        d = mujoco.MjData(m)
+        self._set_posture(m, d)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_tendon(m, d)
+        ids = vehicle_model.belt_ids(m, vehicle)
+        self._free = {b.name: float(d.ten_length[ids[b.name]]) + b.slack for b in vehicle.belts}
+        self.m = self._spec("reference", None).compile()
+        self.d = mujoco.MjData(self.m)
+        self._set_posture(self.m, self.d)
+        self.laws = Laws(self.m, occ)
+        self.laws.set_references(self.d)
+        if path == "plugin":
+            self._use_plugin(self.laws.refs, self.d)
+
+    def _set_posture(self, m, d) -> None:
+        om, od = _occupant_model(self.occ)
+        state_stage.apply(om, od, self.occ, self.posture)
+        mujoco.mj_resetData(m, d)
+        copy_occupant_state(om, od, m, d)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+
+    def _spec(self, forces: str, refs) -> mujoco.MjSpec:
+        spec = model_stage.build_spec(self.occ, forces=forces, refs=refs, **self._options)
+        spec.modelname = f"vom_n{self.occ.n}_vehicle"
+        vehicle_model.add_vehicle(spec, self.vehicle, self.occ, self._free)
+        if self.pairs:
+            add_contacts(spec, self.pairs, forces=forces)
+        return spec
+
+    def _install_laws(self):
+        if self.path == "reference" and self.pairs:
+            self.contacts = ContactLaws(self.m, self.pairs)
+            return install_contacts(self.contacts, self.laws)
+        return self.laws.install()
+
+    # -- outputs -------------------------------------------------------------------------------
+    def belt_history(self, traj: Trajectory) -> dict[str, dict[str, np.ndarray]]:
+        """Per belt: tension (N) and payout (m: webbing length minus its length at t = 0) at
+        every recorded step."""
+        m, d = self.m, mujoco.MjData(self.m)
+        ids = vehicle_model.belt_ids(m, self.vehicle)
+        out = {name: {"tension": np.empty(traj.time.size), "payout": np.empty(traj.time.size)}
+               for name in ids}
+        for r in range(traj.time.size):
+            d.qpos[:] = traj.qpos[r]
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_tendon(m, d)
+            for name, t in ids.items():
+                out[name]["tension"][r] = vehicle_model.belt_tension(m, d, t)
+                out[name]["payout"][r] = d.ten_length[t]
+        for name in ids:
+            out[name]["payout"] -= out[name]["payout"][0]
+        return out
+
+
+# -- the vehicle's forcing and the settling -----------------------------------------------------
+
+def vehicle_forcing(prescriptions: dict | None = None, where: str = "pulse"):
+    """A Forcing of all six vehicle coordinates: those given ({name: Prescription}, names
+    vehicle_x .. vehicle_roll) and the others held at 0 (an unforced vehicle coordinate would
+    fall or drift: the vehicle body is free otherwise)."""
+    from .forcing import Forcing
+    from .prescription import VEHICLE_COORDINATES, Constant
+
+    coords = {name: Constant(0.0) for name in VEHICLE_COORDINATES}
+    for name, p in (prescriptions or {}).items():
+        if name not in coords:
+            raise ValueError(f"{where}: {name!r} is not a vehicle coordinate; allowed: "
+                             f"{', '.join(VEHICLE_COORDINATES)}")
+        coords[name] = p
+    return Forcing(coords, where=where)
+
+
+@dataclass(frozen=True)
+class Settled:
+    """The end of a settling run: every joint's qpos by name (occupant joints), the act states
+    by actuator name, the largest root-dof |qvel| at the end (m/s, rad/s), the settling time
+    (s), whether it was reused from an earlier call."""
+
+    qpos: dict
+    act: dict
+    speed: float
+    duration: float
+    reused: bool = False
+
+
+_SETTLED: dict[str, Settled] = {}
+_SETTLED_LOCK = threading.Lock()
+
+
+def _fingerprint(sim: VehicleSimulation, duration: float) -> str:
+    """What a settled state depends on: every model array that shapes the dynamics (the
+    plugin config included) and the starting state."""
+    h = hashlib.sha256()
+    m = sim.m
+    for arr in (m.body_pos, m.body_quat, m.body_mass, m.body_inertia, m.jnt_pos,
+                m.tendon_stiffness, m.tendon_lengthspring, m.plugin_attr, m.opt.gravity,
+                sim.d.qpos, sim.d.qvel, sim.d.act):
+        h.update(np.ascontiguousarray(arr).tobytes())
+    h.update(f"{duration!r}|{m.opt.timestep!r}|{sim.path}".encode())
+    return h.hexdigest()
+
+
+# Settling: the occupant sinks into the seat as it is positioned, its joints held, as crash
+# codes pre-simulate a dummy with locked joints. Its root dofs get a damping of time constant
+# SETTLE_DAMPING_TIME (s) and every joint dof one of SETTLE_JOINT_TIME, so short that the
+# joints barely creep (measured on nbdl-sled: ~0.05 rad/s at the torso joints): the thesis's
+# torso joints have no elastic stiffness and its muscles no static force, so a relaxed torso
+# left free would slump onto its stops over a second or two (measured: chest 34 deg forward,
+# the head on its N-H stop), which is not how a volunteer or a dummy starts a crash. Damping
+# changes no equilibrium of the root, only how fast it is reached. The crash then starts
+# from rest with the joints released.
+SETTLE_DAMPING_TIME = 0.02
+SETTLE_JOINT_TIME = 2e-4
+
+
+def _damp(m, d, tau: float = SETTLE_DAMPING_TIME, tau_joint: float = SETTLE_JOINT_TIME) -> None:
+    """Give the occupant's root dofs a damping of 1 / ((M^-1)_ii tau) and its joint dofs
+    1 / ((M^-1)_ii tau_joint) (N s/m or N m s/rad) in the compiled model m, so each dof alone
+    relaxes with that time constant (M_ii would overdamp the coupled ones by far); the
+    vehicle's dofs stay undamped: they are forced."""
+    mujoco.mj_forward(m, d)
+    full = np.zeros((m.nv, m.nv))
+    mujoco.mj_fullM(m, d, full)
+    _, vdof = vehicle_model.vehicle_dofs(m)
+    root = int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root")])
+    scale = np.full(m.nv, 1.0 / tau_joint)
+    scale[root:root + 6] = 1.0 / tau
+    scale[vdof:vdof + 6] = 0.0
+    m.dof_damping[:] = scale / np.diag(np.linalg.inv(full))
+
+
+def settle(occ, vehicle, posture: state_stage.Posture | None = None, path: str = "plugin",
+           timestep: float = 1e-4, duration: float = 0.5, tolerance: float = 0.1) -> Settled:
+    """Let the occupant sink into the seat under gravity, the vehicle held at rest, for
+    `duration` (s), its joints held (SETTLE_JOINT_TIME); SimulationDiverged unless the
+    pelvis's largest |qvel| at the end is below `tolerance` (m/s or rad/s; the default, 0.1, is
+    1.5 % of a 15 mph crash: the held torso still rocks the pelvis on the seat at a few cm/s
+    on nbdl-sled, measured, because the held joints creep under gravity). The end state is kept per model and starting state and reused
+    by later calls in this process (Settled.reused)."""
+    sim = VehicleSimulation(occ, vehicle, posture, forcing=vehicle_forcing(where="settling"),
+                            timestep=timestep, path=path, forcing_horizon=duration)
+    key = _fingerprint(sim, duration) + f"|{SETTLE_DAMPING_TIME!r}|{SETTLE_JOINT_TIME!r}"
+    with _SETTLED_LOCK:
+        hit = _SETTLED.get(key)
+    if hit is not None:
+        return Settled(hit.qpos, hit.act, hit.speed, hit.duration, reused=True)
+    _damp(sim.m, sim.d)
+    traj = sim.run(duration)
+    m, d = sim.m, sim.d
+    root = int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "root")])
+    speed = float(np.max(np.abs(d.qvel[root:root + 6])))
+    if not speed <= tolerance:
+        raise SimulationDiverged(float(traj.time[-1]), (
+            f"the occupant did not settle in the seat: its pelvis still moves at {speed:.3g} "
+            f"m/s or rad/s after {duration:.3g} s (allowed {tolerance:.3g}; settle longer, or "
+            "check that a surface is under it)"))
+    qpos = {}
+    for j in range(m.njnt):
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+        if name in vehicle_model.VEHICLE_JOINTS:
+            continue
+        nq = {mujoco.mjtJoint.mjJNT_FREE: 7, mujoco.mjtJoint.mjJNT_BALL: 4}.get(
+            mujoco.mjtJoint(int(m.jnt_type[j])), 1)
+        a = int(m.jnt_qposadr[j])
+        qpos[name] = d.qpos[a:a + nq].copy()
+    act = {}
+    for k in range(m.nu):
+        if m.actuator_actnum[k]:
+            a = int(m.actuator_actadr[k])
+            act[mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, k)] = \
+                d.act[a:a + int(m.actuator_actnum[k])].copy()
+    out = Settled(qpos, act, speed, duration)
+    with _SETTLED_LOCK:
+        _SETTLED[key] = out
+    return out
+
+
+def start_settled(sim: VehicleSimulation, settled: Settled) -> None:
+    """Start `sim` (time 0, vehicle at rest) from a settled state: the occupant joints' qpos,
+    every velocity 0, the Maxwell forces kept, the dissipated-energy accumulator 0."""
+    m, d = sim.m, sim.d
+    d.qvel[:] = 0.0
+    for name, q in settled.qpos.items():
+        j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        a = int(m.jnt_qposadr[j])
+        d.qpos[a:a + q.size] = q
+    for name, value in settled.act.items():
+        k = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        if k >= 0:
+            a = int(m.actuator_actadr[k])
+            d.act[a:a + value.size] = value
+    if sim.laws.layout.act_dissipation >= 0:
+        d.act[sim.laws.layout.act_dissipation] = 0.0
+    d.time = 0.0
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_comPos(m, d)
