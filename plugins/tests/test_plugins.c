@@ -11,7 +11,7 @@
  *                for bit, gives finite A, B, C, D, and the next RK4 steps are those of an
  *                untouched copy.
  *   config       a bad config attribute of each plugin (non-numeric, wrong count, out of range,
- *                missing, bad base64) makes mj_loadXML return NULL with an error that names the
+ *                missing, bad base64; vom.occupant's optional neutral frames too) makes mj_loadXML return NULL with an error that names the
  *                attribute.
  *
  * Usage: test_plugins LIBRARY MODEL.xml [determinism|fd|config|all]
@@ -329,6 +329,13 @@ static void test_config(const char* xml) {
     {"vom.occupant", "neck_muscle", "14.6 7414 173 0.5", "active without its actuator",
      "needs an actuator"},
     {"vom.occupant", "prefix", "nobody_", "names nothing", "'prefix' = 'nobody_'"},
+    /* neutral frames (optional; the model, n = 3, has two torso joints: 6 angles) */
+    {"vom.occupant", "neutral", "0 1.5 x 0 0 0", "non-numeric", "not a number"},
+    {"vom.occupant", "neutral", "0 1.5 0", "wrong count", "expected 6"},
+    {"vom.occupant", "neutral", "0 1.6 0 0 0 0", "out of range (pitch > 90 deg)",
+     "allowed range"},
+    {"vom.occupant", "neutral", "0 0 0 nan 0 0", "non-finite", "allowed range"},
+    {"vom.occupant", "neutral", "0.1 -1.5 0.2 0 0.3 0", "kept", NULL},
     {"vom.forcing", "knots", "abc", "non-numeric", "not a number"},
     {"vom.forcing", "knots", "1 2", "wrong count", "forcing actuators"},
     {"vom.forcing", "knots", NULL, "missing", "0 values"},
