@@ -7,6 +7,8 @@ integration.
   power-elastic-twist-damper, power-kelvin-damper: Q.qvel of each damper against the law applied
   to the finite-difference rate of its quantity, and against -dissipation rate.
 - fd-muscles: every Maxwell muscle element's force against sum F dx/dq by differences of x.
+- fd-neutral-frames: every spring law's force with rotated neutral frames (Joint.neutral)
+  against central differences of the summed potential.
 
 The force comes from the path under test (plugin or reference); the joint quantities and
 potentials from the Python reference laws.
@@ -257,6 +259,64 @@ for _row, (_law, _qty, _joints) in DAMPER_LAWS.items():
         return check
 
     problem(_row)(_make())
+
+
+NEUTRAL_FD = {1: (0.0, -15.0, 5.0), 3: (10.0, 70.0, -20.0), 4: (5.0, -60.0, 10.0)}  # deg
+
+
+@problem("fd-neutral-frames")
+def fd_neutral_frames(path: str = "reference") -> Check:
+    """With neutral frames (joints 1, 3, 4 of the legs occupant measured from rotated frames,
+    NEUTRAL_FD), the generalized force of every spring law at once (stops, twist stops,
+    elastic bending and twist, linear, quadratic and cubic terms; g = 0) against central
+    differences of their summed potential along random directions, at FD_STATES random states
+    near the reference posture (every joint within ~0.5 rad of its neutral frame). No
+    integration."""
+    from ..laws import kinematics as kin
+    from ..occupant.geometry import geometry
+
+    occ = default_occupant(legs=True)
+    occ.gravity_on = False
+    for i, angles in NEUTRAL_FD.items():
+        occ.joints[i - 1].neutral = [math.radians(x) for x in angles]
+    for j in occ.joints + [occ.nt, occ.nh, occ.ht]:
+        for key in ("stop_front", "stop_back", "stop_side", "stop_twist"):
+            setattr(j, key, 0.5 * getattr(j, key))
+        for key in ("stop_bending_k", "stop_twist_k", "elastic_bending_k", "elastic_twist_k"):
+            setattr(j, key, [40.0, 30.0, 20.0])
+        for key in ("stop_bending_c", "stop_twist_c", "elastic_bending_c", "elastic_twist_c"):
+            setattr(j, key, zero3())
+        j.muscle_bending, j.muscle_twist = Muscle(), Muscle()
+    occ.neck.c, occ.neck.muscle = zero3(), Muscle()  # no damper: Q is -dV/dq alone
+    occ.validate()
+    rng = np.random.default_rng(4242)
+    rotation = geometry(occ).rotation
+
+    def near(spread: float) -> Posture:
+        p = _random_posture(occ, rng, spread)
+        for k, a in enumerate(rotation):  # each element turned from its reference orientation
+            p.euler[k] = kin.euler_from_matrix(kin.matrix_from_euler(*p.euler[k]) @ a)
+        return p
+
+    probe = _Probe(occ, near(0.2), path)
+    err, acting = 0.0, set()
+    for _ in range(FD_STATES):
+        probe.set(near(0.5))
+        q = probe.qfrc()
+        for js in probe.evaluate().joints:
+            acting.update(f"{js.name}.{k}" for k, v in js.energy.items() if v > 0)
+        for _ in range(3):
+            v = rng.normal(size=probe.m.nv)
+            vp = sum(probe.evaluate(probe.shifted(v, FD_STEP)).potential().values())
+            vm = sum(probe.evaluate(probe.shifted(v, -FD_STEP)).potential().values())
+            err = max(err, abs(-q @ v - (vp - vm) / (2 * FD_STEP))
+                      / (np.linalg.norm(q) * np.linalg.norm(v)))
+    need = {f"joint{i}.{law}" for i in NEUTRAL_FD for law in ("stop", "elastic")}
+    missing = sorted(need - acting)
+    return Check(err if not missing else math.inf, 1e-6,
+                 f"central differences, step {FD_STEP:g}, {FD_STATES} states x 3 directions; "
+                 f"neutral frames at joints {', '.join(map(str, NEUTRAL_FD))}"
+                 + (f"; never acting: {', '.join(missing)}" if missing else ""))
 
 
 MUSCLE_QUANTITY = {"nt_bending": ("nt", "R"), "nh_bending": ("nh", "R"), "ht_twist": ("ht", "psi"),
