@@ -400,8 +400,8 @@ int main(int argc, char** argv) {
 
   int before = mjp_pluginCount();
   mj_loadPluginLibrary(argv[1]);
-  CHECK(mjp_pluginCount() == before + 2, "%s registered %d plugins, expected 2", argv[1],
-        mjp_pluginCount() - before);
+  CHECK(mjp_pluginCount() == before + 3, "%s registered %d plugins, expected 3 (vom.occupant, "
+        "vom.contact, vom.forcing)", argv[1], mjp_pluginCount() - before);
   CHECK(mjp_getPlugin("vom.occupant", NULL) != NULL, "vom.occupant is not registered");
   CHECK(mjp_getPlugin("vom.forcing", NULL) != NULL, "vom.forcing is not registered");
 
