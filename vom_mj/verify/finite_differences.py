@@ -261,6 +261,39 @@ for _row, (_law, _qty, _joints) in DAMPER_LAWS.items():
     problem(_row)(_make())
 
 
+MUSCLE_QUANTITY = {"nt_bending": ("nt", "R"), "nh_bending": ("nh", "R"), "ht_twist": ("ht", "psi"),
+                   "neck_length": ("length", "l")}
+
+
+@problem("fd-muscles")
+def fd_muscles(path: str = "reference") -> Check:
+    """Every Maxwell muscle element (torso bending and twist, N-T, N-H, H-T, neck length) with a
+    random force state: the generalized force equals sum F dx/dq, checked along random directions
+    against central differences of each quantity x (step 1e-6). No integration."""
+    occ = _law_occupant("muscles")
+    rng = np.random.default_rng(77)
+    probe = _Probe(occ, _random_posture(occ, rng, 0.4), path)
+    names = probe.sim.laws.layout.muscles
+    err = 0.0
+    for _ in range(FD_STATES):
+        forces = rng.uniform(-50, 50, len(names))
+        forces[names.index("neck_length")] = -rng.uniform(50, 500)
+        probe.set(_random_posture(occ, rng), forces)
+        q = probe.qfrc()
+        for _ in range(3):
+            v = rng.normal(size=probe.m.nv)
+            vp = _joint_values(probe.evaluate(probe.shifted(v, FD_STEP)))
+            vm = _joint_values(probe.evaluate(probe.shifted(v, -FD_STEP)))
+            expected = 0.0
+            for f, name in zip(forces, names):
+                joint, qty = MUSCLE_QUANTITY.get(name, (name.split("_")[0],
+                                                        "R" if name.endswith("bending") else "psi"))
+                expected += f * (vp[joint][qty] - vm[joint][qty]) / (2 * FD_STEP)
+            err = max(err, abs(q @ v - expected) / (np.linalg.norm(q) * np.linalg.norm(v)))
+    return Check(err, 1e-6, f"{len(names)} elements ({', '.join(names)}); central differences, "
+                 f"step {FD_STEP:g}, {FD_STATES} states x 3 directions")
+
+
 NEUTRAL_FD = {1: (0.0, -15.0, 5.0), 3: (10.0, 70.0, -20.0), 4: (5.0, -60.0, 10.0)}  # deg
 
 
@@ -317,36 +350,3 @@ def fd_neutral_frames(path: str = "reference") -> Check:
                  f"central differences, step {FD_STEP:g}, {FD_STATES} states x 3 directions; "
                  f"neutral frames at joints {', '.join(map(str, NEUTRAL_FD))}"
                  + (f"; never acting: {', '.join(missing)}" if missing else ""))
-
-
-MUSCLE_QUANTITY = {"nt_bending": ("nt", "R"), "nh_bending": ("nh", "R"), "ht_twist": ("ht", "psi"),
-                   "neck_length": ("length", "l")}
-
-
-@problem("fd-muscles")
-def fd_muscles(path: str = "reference") -> Check:
-    """Every Maxwell muscle element (torso bending and twist, N-T, N-H, H-T, neck length) with a
-    random force state: the generalized force equals sum F dx/dq, checked along random directions
-    against central differences of each quantity x (step 1e-6). No integration."""
-    occ = _law_occupant("muscles")
-    rng = np.random.default_rng(77)
-    probe = _Probe(occ, _random_posture(occ, rng, 0.4), path)
-    names = probe.sim.laws.layout.muscles
-    err = 0.0
-    for _ in range(FD_STATES):
-        forces = rng.uniform(-50, 50, len(names))
-        forces[names.index("neck_length")] = -rng.uniform(50, 500)
-        probe.set(_random_posture(occ, rng), forces)
-        q = probe.qfrc()
-        for _ in range(3):
-            v = rng.normal(size=probe.m.nv)
-            vp = _joint_values(probe.evaluate(probe.shifted(v, FD_STEP)))
-            vm = _joint_values(probe.evaluate(probe.shifted(v, -FD_STEP)))
-            expected = 0.0
-            for f, name in zip(forces, names):
-                joint, qty = MUSCLE_QUANTITY.get(name, (name.split("_")[0],
-                                                        "R" if name.endswith("bending") else "psi"))
-                expected += f * (vp[joint][qty] - vm[joint][qty]) / (2 * FD_STEP)
-            err = max(err, abs(q @ v - expected) / (np.linalg.norm(q) * np.linalg.norm(v)))
-    return Check(err, 1e-6, f"{len(names)} elements ({', '.join(names)}); central differences, "
-                 f"step {FD_STEP:g}, {FD_STATES} states x 3 directions")
