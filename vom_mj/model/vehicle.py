@@ -154,6 +154,7 @@ def contact_pairs(vehicle: Vehicle, occ) -> list:
     from ..laws.contact import ContactPair
 
     names = body_names(occ)
+    vehicle.check_bodies(sorted(k for k in names if k != VEHICLE_BODY))
     out = []
     for s in vehicle.surfaces:
         for b in s.touches:
@@ -163,5 +164,5 @@ def contact_pairs(vehicle: Vehicle, occ) -> list:
                 plane_body="vehicle", semi_axes=ellipsoid_semi_axes(occ, body),
                 stiffness=s.k, point=tuple(_mj(s.point)), normal=tuple(_mj(s.normal)),
                 axis=tuple(_mj(s.axis)), extent=tuple(s.half_size), damping=s.c,
-                friction=s.friction))
+                friction=s.friction, slip_velocity=s.slip_velocity))
     return out

@@ -21,6 +21,7 @@ the thesis. A file (TOML):
     stiffness = ["k1 lbf/in", "k2 lbf/in**2", "k3 lbf/in**3"]   # F = k1 d + k2 d^2 + k3 d^3
     damping = "c lbf*s/in"            # F += c d' (the sum never pulls)
     friction = 0.5                    # Coulomb coefficient (number)
+    slip_velocity = "m/s"             # friction's regularisation (default 0.1 m/s, see below)
     touches = ["pelvis", "thigh"]     # occupant bodies (element names or "head") it acts on
     [[belt]]                          # a webbing path through anchors and body points
     name = "lap"
@@ -46,7 +47,13 @@ from .units import ParameterError, _kind, _show, quantity
 VEHICLE_KEYS = {"name", "source", "seat", "surface", "belt"}
 SEAT_KEYS = {"pelvis", "recline"}
 SURFACE_KEYS = {"name", "point", "normal", "axis", "half_size", "stiffness", "damping",
-                "friction", "touches"}
+                "friction", "slip_velocity", "touches"}
+# Default regularisation of the friction law, F_t = -mu F_n v / sqrt(v^2 + v0^2) (m/s): below
+# v0 friction acts as a damper of mu F_n / v0, which explicit RK4 at h = 0.1 ms follows only
+# while h mu F_n / (v0 m) stays well inside its stability limit (2.8): measured on nbdl-sled,
+# v0 = 1 mm/s (h mu F_n / (v0 m) ~ 2.6 on the pelvis) amplifies round-off until the force
+# paths part by 1e-4 m within 40 ms; at 0.1 m/s they agree to round-off.
+SLIP_VELOCITY = 0.1
 BELT_KEYS = {"name", "path", "stiffness", "slack"}
 VEHICLE_BODY = "vehicle"
 
@@ -55,8 +62,9 @@ VEHICLE_BODY = "vehicle"
 class Surface:
     """A plane of the interior (vehicle frame, SI): point (m), unit normal into the occupant
     side, unit in-plane axis, half extents (m) along axis and normal x axis, loading
-    coefficients k (N/m, N/m^2, N/m^3), damping c (N s/m), friction coefficient and the
-    occupant bodies it acts on (element names or "head")."""
+    coefficients k (N/m, N/m^2, N/m^3), damping c (N s/m), friction coefficient, the
+    occupant bodies it acts on (element names or "head") and the friction's slip velocity
+    (m/s, SLIP_VELOCITY)."""
 
     name: str
     point: np.ndarray
@@ -67,6 +75,7 @@ class Surface:
     c: float
     friction: float
     touches: tuple[str, ...]
+    slip_velocity: float = SLIP_VELOCITY
 
 
 @dataclass(frozen=True)
@@ -219,7 +228,10 @@ def _surface(name: str, table) -> Surface:
         normal=normal, axis=axis, half_size=half_size,
         k=_coefficients(f"{name}.stiffness", _required(name, t, "stiffness")),
         c=quantity(f"{name}.damping", t.get("damping", "0 N*s/m"), "N*s/m", "nonnegative"),
-        friction=float(friction), touches=tuple(touches))
+        friction=float(friction), touches=tuple(touches),
+        slip_velocity=quantity(f"{name}.slip_velocity",
+                               t.get("slip_velocity", f"{SLIP_VELOCITY} m/s"), "m/s",
+                               "positive"))
 
 
 def _belt(name: str, table) -> Belt:

@@ -127,9 +127,10 @@ class Forcing:
     def dofs(self, m: mujoco.MjModel) -> list[ForcedDof]:
         """The forced coordinates' dofs in model m; ForcingError if m cannot be forced so."""
         out = []
-        root = root_element(m)
-        if self.element is not None and any(n in ROOT_COORDINATES for n in self.names) \
-                and root != self.element:
+        forces_root = any(n in ROOT_COORDINATES for n in self.names)
+        # a model without an occupant (a vehicle test rig) may be forced in its own joints
+        root = root_element(m) if forces_root else None
+        if self.element is not None and forces_root and root != self.element:
             raise ForcingError(f"{self.where}: element {self.element}'s coordinates are forced "
                                f"but the model's root is element {root}; build it with "
                                f"root={self.element}")

@@ -139,10 +139,53 @@ class VehicleSimulation(Simulation):
         self.m = self._spec("reference", None).compile()
         self.d = mujoco.MjData(self.m)
         self._set_posture(self.m, self.d)
+        self._check_start()
         self.laws = Laws(self.m, occ)
         self.laws.set_references(self.d)
         if path == "plugin":
             self._use_plugin(self.laws.refs, self.d)
+
+    def _check_start(self) -> None:
+        """VehicleInputError unless the occupant starts outside every surface it touches and
+        no belt anchor lies inside one of its contact ellipsoids (names the file, the key, the
+        body and the depth)."""
+        m, d = self.m, self.d
+        where = self.vehicle.where
+        if self.pairs:
+            depths = ContactLaws(m, self.pairs).depths(d)
+            for pair, depth in zip(self.pairs, depths):
+                if depth > 0.0:
+                    surface, body = pair.name.split("|")
+                    raise VehicleInputError(
+                        f"{where}: surface {surface.replace('_', ' ')!r}: the occupant starts "
+                        f"inside it ({body} {depth * 1e3:.3g} mm deep at t = 0); move "
+                        "seat.pelvis or the surface's point so that it starts clear")
+        for k, belt in enumerate(self.vehicle.belts):
+            for j, p in enumerate(belt.path):
+                if p.body != "vehicle":
+                    continue
+                site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"belt_{belt.name}_{j}")
+                x = d.site_xpos[site]
+                for b in range(1, m.nbody):
+                    name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)
+                    if name == "vehicle" or name is None:
+                        continue
+                    axes = np.asarray(vehicle_model.ellipsoid_semi_axes(self.occ, name))
+                    local = d.xmat[b].reshape(3, 3).T @ (x - d.xpos[b])
+                    if float(np.sum((local / axes) ** 2)) < 1.0:
+                        raise VehicleInputError(
+                            f"{where}: belt[{k}].path[{j}]: the anchor of belt {belt.name!r} "
+                            f"lies inside the {name} at t = 0; an anchor is a point of the "
+                            "vehicle outside the occupant")
+
+    def run(self, duration: float, progress=None) -> Trajectory:
+        """As Simulation.run; then stops with SimulationDiverged naming the time, the pair and
+        the depth if a contact went deeper than MAX_DEPTH_FRACTION of the ellipsoid's half
+        thickness along the normal (the penalty law is a model of a shallow deflection)."""
+        traj = super().run(duration, progress)
+        if self.pairs:
+            check_depths(self.m, self.pairs, traj)
+        return traj
 
     def _set_posture(self, m, d) -> None:
         om, od = _occupant_model(self.occ)
@@ -184,6 +227,52 @@ class VehicleSimulation(Simulation):
         for name in ids:
             out[name]["payout"] -= out[name]["payout"][0]
         return out
+
+
+class VehicleInputError(ValueError):
+    """A vehicle that cannot start: the occupant inside a surface, an anchor inside it."""
+
+
+# A contact deeper than this fraction of its ellipsoid's smallest semi-axis stops the run.
+MAX_DEPTH_FRACTION = 0.5
+
+
+def check_depths(m, pairs, traj) -> np.ndarray:
+    """The largest depth per pair over a trajectory (m); SimulationDiverged at the first row
+    where one is deeper than MAX_DEPTH_FRACTION of its ellipsoid's smallest semi-axis."""
+    laws = ContactLaws(m, pairs)
+    d = mujoco.MjData(m)
+    worst = np.zeros(len(pairs))
+    for r in range(traj.time.size):
+        d.qpos[:] = traj.qpos[r]
+        mujoco.mj_kinematics(m, d)
+        depths = laws.depths(d)
+        worst = np.maximum(worst, depths)
+        if not np.any(depths > 0):
+            continue
+        limits = MAX_DEPTH_FRACTION * _thickness(laws, d)
+        over = np.flatnonzero(depths > limits)
+        if over.size:
+            k = int(over[0])
+            raise SimulationDiverged(float(traj.time[r]), (
+                f"contact {pairs[k].name.replace('|', ' / ').replace('_', ' ')} is "
+                f"{depths[k] * 1e3:.3g} mm deep, beyond the contact model's "
+                f"{limits[k] * 1e3:.3g} mm ({MAX_DEPTH_FRACTION:g} of the ellipsoid's half "
+                "thickness along the surface's normal): the surface is too soft for this "
+                "crash"))
+    return worst
+
+
+def _thickness(laws: ContactLaws, d) -> np.ndarray:
+    """Each pair's ellipsoid half thickness along its plane's normal (m): the distance from its
+    centre to its deepest point, sqrt(n' M n)."""
+    out = np.zeros(len(laws.pairs))
+    for i, pair in enumerate(laws.pairs):
+        _, n, _, _, x = laws._geometry(d, i)
+        be = laws.bodies[i][0]
+        centre = d.xpos[be] + d.xmat[be].reshape(3, 3) @ np.asarray(pair.center)
+        out[i] = float(np.dot(centre - x, n))
+    return out
 
 
 # -- the vehicle's forcing and the settling -----------------------------------------------------
