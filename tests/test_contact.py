@@ -6,6 +6,7 @@ gravity, and bad configs refused naming the attribute. The expected numbers are 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -442,3 +443,63 @@ def test_laws_module_functions_match_their_equations():
     assert np.allclose(x, -np.array([1.0, 4.0, 0.0]) / math.sqrt(5), atol=1e-15)
     ft = laws.friction_force(0.5, 10.0, np.array([3.0, 4.0, 0.0]), 1e-9)
     assert np.allclose(ft, [-3.0, -4.0, 0.0], rtol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# chained with the occupant's laws: the head against a world plane on both paths
+
+
+def test_occupant_and_contact_chained_on_both_paths():
+    """The occupant's reference Laws and ContactLaws hooked together (laws.contact.install)
+    give the same accelerations and act rates as vom.occupant + vom.contact."""
+    from vom_mj.laws import reference
+    from vom_mj.model import mjcf
+    from vom_mj.occupant import parameters
+
+    occ = parameters.default_occupant()
+    for mu in (occ.nt.muscle_bending, occ.nh.muscle_bending):
+        mu.level = 5.0
+    occ.validate()
+    rng = np.random.default_rng(3)
+    probe = mjcf.build_model(occ, forces="reference")
+    d = mujoco.MjData(probe)
+    mujoco.mj_integratePos(probe, d.qpos, rng.normal(scale=0.05, size=probe.nv), 1.0)
+    d.qvel[:] = rng.normal(scale=1.0, size=probe.nv)
+    d.act[:] = rng.normal(scale=20.0, size=probe.na)
+    mujoco.mj_kinematics(probe, d)
+    head = mujoco.mj_name2id(probe, mujoco.mjtObj.mjOBJ_BODY, "head")
+    n = np.array([-0.8, 0.1, 0.3]) / np.linalg.norm([-0.8, 0.1, 0.3])
+    pair = ContactPair("dash", "head", "world", semi_axes=(0.1, 0.08, 0.12),
+                       stiffness=(3e4, 1e6, 0.0), quat=(0.95, 0.0, 0.3, 0.0), damping=60.0,
+                       friction=0.5, slip_velocity=0.05, set_fraction=0.25, unload_exponent=2.5,
+                       normal=tuple(n), axis=(0.0, 1.0, 0.0))
+    centre, rot = d.xpos[head], d.xmat[head].reshape(3, 3)
+    deepest = laws.support_point(centre, rot @ quat_mat(pair.quat), np.array(pair.semi_axes), n)
+    pair = dataclasses.replace(pair, point=tuple(deepest + 0.01 * n))   # 10 mm deep
+    refs = reference.References.of(probe, d, reference.Layout.of(probe, occ))
+
+    spec = mjcf.build_spec(occ, forces="reference")
+    model.add_contacts(spec, [pair], forces="reference")
+    m_ref = spec.compile()
+    spec = mjcf.build_spec(occ, forces="plugin", refs=refs)
+    model.add_contacts(spec, [pair])
+    m_plug = spec.compile()
+    assert m_ref.na == m_plug.na == probe.na + 1
+
+    out = {}
+    for path, m in (("reference", m_ref), ("plugin", m_plug)):
+        dd = mujoco.MjData(m)
+        dd.qpos[:], dd.qvel[:], dd.act[:probe.na] = d.qpos, d.qvel, d.act
+        contacts = ContactLaws(m, [pair])
+        contacts.dmax[:] = 0.004
+        if path == "plugin":
+            model.largest_depths(m, dd)[:] = 0.004
+            mujoco.mj_forward(m, dd)
+        else:
+            occupant = reference.Laws(m, occ, refs)
+            with laws.install(contacts, occupant):
+                mujoco.mj_forward(m, dd)
+        out[path] = (dd.qacc.copy(), dd.act_dot.copy(), contacts.evaluate(dd).pairs[0])
+    (qa, ra, st), (qb, rb, _) = out["plugin"], out["reference"]
+    assert st.normal_force > 100.0 and np.linalg.norm(st.friction) > 10.0
+    assert rel(qa, qb) < 1e-10 and rel(ra, rb) < 1e-10, (rel(qa, qb), rel(ra, rb))
