@@ -161,13 +161,11 @@ def test_quasi_static_press_recovers_loading_and_unloading(forces):
     # no force below the permanent set s dm, none above the floor
     assert np.all(force[(np.arange(depth.size) > top) & (depth <= s * dm)] == 0.0)
     assert np.all(force[depth == 0.0] == 0.0)
-    # the loop's area is dissipated: V(dm) - f(dm) (1 - s) dm / (q + 1). Not to 1e-9: the
-    # stored energy has a kink at the held dm (slope f(dm) below, Phi'(dm) above), and the step
-    # leaving the top has an RK4 stage at delta = dm moving down on the loading branch: an
-    # O(h^2) error, 2.15e-6 relative at h = 1e-4 (8.6e-6 at 2e-4, 5.4e-7 at 5e-5)
+    # the loop's area is dissipated: V(dm) - f(dm) (1 - s) dm / (q + 1) (the hysteresis loss
+    # is booked when a step raises dm, so no RK4 error enters: 2.4e-15 measured)
     loop = (k[0] * dm**2 / 2 + k[1] * dm**3 / 3 + k[2] * dm**4 / 4
             - f_load(k, dm) * (1 - s) * dm / (q + 1))
-    assert abs(dissipated - loop) / loop < 3e-6, (dissipated, loop)
+    assert abs(dissipated - loop) / loop < 1e-9, (dissipated, loop)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -267,6 +265,7 @@ def test_generalized_force_is_minus_the_potential_gradient():
         d.qpos[:] = q0
         worst["reference"] = max(worst["reference"], rel(q_ref, -grad))
         worst["plugin"] = max(worst["plugin"], rel(q_plugin, -grad_plugin))
+    print(f"Q against -grad V: {worst}")
     assert worst["reference"] < 1e-7 and worst["plugin"] < 1e-7, worst
 
 
@@ -298,6 +297,7 @@ def test_plugin_matches_reference_at_random_states():
                 seen["unloading" if st.depth < dmax[i] else "loading"] += pairs[i].set_fraction > 0
                 seen["friction"] += np.linalg.norm(st.friction) > 0
         worst = max(worst, abs(d.act_dot[act] - ev.dissipation_rate) / max(1.0, ev.dissipation_rate))
+    print(f"plugin against reference: {worst:.3g}; active branches {seen}")
     assert worst < 1e-10, worst
     assert min(seen.values()) >= 10, seen
 
@@ -323,8 +323,8 @@ def test_dropped_ball_energy_balance():
     """T + U_gravity + E_el + dissipated = const (plugin path; damping, friction, hysteresis,
     a spinning, sliding, rotated ellipsoid). h = 2.5e-5 s: a penalty contact's onset and
     separation are kinks of the force (and the damper's onset a jump), which cost RK4 an O(h^2)
-    error at each: the drift is 7.6e-7 at h = 1e-4 and 5.4e-7 at 5e-5 for this case (pure
-    elastic k: 1.8e-6, 9.6e-7, 2.8e-7 at 1e-4, 5e-5, 2.5e-5)."""
+    error at each: the drift (over the energy dissipated) is 1.1e-6 at h = 1e-4 and 1.8e-7 at
+    2.5e-5 for this case."""
     pair = ContactPair("floor", "ball", "world", semi_axes=(0.08, 0.06, 0.05),
                        stiffness=(2e4, 1e5, 1e7), quat=(0.9, 0.2, 0.3, 0.1), damping=15.0,
                        friction=0.4, slip_velocity=0.05, set_fraction=0.2, unload_exponent=3.5)
@@ -344,6 +344,7 @@ def test_dropped_ball_energy_balance():
     exchanged = model.dissipated(m, d)
     assert exchanged > 0.5 and float(np.max(model.largest_depths(m, d))) > 1e-3
     drift = float(np.max(np.abs(total - total[0]))) / exchanged
+    print(f"energy drift {drift:.3g} of {exchanged:.4f} J dissipated")
     assert drift < 1e-6, drift
 
 
@@ -502,4 +503,5 @@ def test_occupant_and_contact_chained_on_both_paths():
         out[path] = (dd.qacc.copy(), dd.act_dot.copy(), contacts.evaluate(dd).pairs[0])
     (qa, ra, st), (qb, rb, _) = out["plugin"], out["reference"]
     assert st.normal_force > 100.0 and np.linalg.norm(st.friction) > 10.0
+    print(f"chained: qacc {rel(qa, qb):.3g}, act_dot {rel(ra, rb):.3g}")
     assert rel(qa, qb) < 1e-10 and rel(ra, rb) < 1e-10, (rel(qa, qb), rel(ra, rb))
