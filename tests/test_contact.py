@@ -6,6 +6,7 @@ gravity, and bad configs refused naming the attribute. The expected numbers are 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 
@@ -120,8 +121,7 @@ def run_press(forces):
             ev = ref.evaluate(d)
             samples.append((ev.pairs[0].depth, ev.pairs[0].normal_force, float(ref.dmax[0])))
 
-    ctx = ref.install() if forces == "reference" else None
-    with ctx if ctx is not None else _nothing():
+    with ref.install() if forces == "reference" else contextlib.nullcontext():
         for _ in range(round(PERIOD / H_PRESS)):
             sample()
             nefc = max(nefc, d.nefc)
@@ -130,14 +130,6 @@ def run_press(forces):
                 ref.advance(d)
         sample()
     return np.array(samples), model.dissipated(m, d), nefc
-
-
-class _nothing:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return False
 
 
 @pytest.mark.parametrize("forces", ["plugin", "reference"])
@@ -356,7 +348,7 @@ def test_ball_at_rest_carries_its_weight(forces):
     m = ball_model(pair, mass=mass, h=1e-3, height=0.002, forces=forces, joint="slide")
     d = mujoco.MjData(m)
     ref = ContactLaws(m, [pair])
-    with ref.install() if forces == "reference" else _nothing():
+    with ref.install() if forces == "reference" else contextlib.nullcontext():
         for _ in range(1500):
             mujoco.mj_step(m, d)
         mujoco.mj_forward(m, d)
