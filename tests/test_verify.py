@@ -159,7 +159,7 @@ def test_problem_order_does_not_depend_on_import_order():
                          text=True, check=True)
     assert out.stderr == ""
     assert out.stdout.split() == PROBLEMS
-    assert len(PROBLEMS) == 29
+    assert len(PROBLEMS) == 31
 
 
 def test_cli_table():

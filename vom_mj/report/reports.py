@@ -70,6 +70,11 @@ def write_all(rec: Record, out: Path) -> list[str]:
                  plot_sticks):
         files += plot(rec, out)
     files += write_standard(rec, out)
+    if getattr(rec.sim, "vehicle", None) is not None:   # an occupant in a vehicle
+        from .restraints import write_vehicle
+
+        more, rec.vehicle = write_vehicle(rec.sim, rec.traj, out)
+        files += more
     return files
 
 
@@ -100,6 +105,8 @@ def finish_summary(rec: Record, out: Path, files: list[str], video_note: str,
     standard = getattr(rec, "standard", None)
     if standard is not None:
         doc["criteria"] = standard["criteria"]
+    if getattr(rec, "vehicle", None) is not None:
+        doc["vehicle"] = rec.vehicle
     doc["outputs"] = {"files": files + ["summary.json"], "video": video_note,
                       "wall_time_s": wall_s}
     (Path(out) / "summary.json").write_text(json.dumps(_plain(doc), indent=1))

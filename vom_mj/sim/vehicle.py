@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import threading
+import warnings
 from dataclasses import dataclass
 
 import mujoco
@@ -31,6 +32,7 @@ from ..laws.reference import Laws
 from ..model import mjcf as model_stage
 from ..model import vehicle as vehicle_model
 from ..model.contact import add_contacts
+from ..occupant.geometry import neutral_matrix
 from . import state as state_stage
 from .simulate import Simulation, SimulationDiverged, Trajectory
 
@@ -42,10 +44,7 @@ def _neutral_matrix(joint) -> np.ndarray:
     neutral = getattr(joint, "neutral", None)
     if neutral is None or not any(neutral):
         return np.eye(3)
-    maker = getattr(kin, "neutral_matrix", None)
-    if maker is not None:
-        return maker(neutral)
-    return kin.matrix_from_euler(*neutral)
+    return neutral_matrix(neutral)
 
 
 def seated_posture(occ, seat) -> state_stage.Posture:
@@ -58,9 +57,13 @@ def seated_posture(occ, seat) -> state_stage.Posture:
     for i in range(1, n):
         mats.append(_neutral_matrix(occ.joints[i - 1]) @ mats[-1])
     euler = np.zeros((n + 1, 3))
-    for k, a in enumerate(mats):
-        euler[k] = kin.euler_from_matrix(a)
-    euler[n] = kin.euler_from_matrix(mats[0])
+    with warnings.catch_warnings():
+        # a thigh at 90 deg of pitch is the gimbal lock of Bowman's angles (yaw and roll then
+        # share one axis; scipy sets roll to 0, which is exact for these postures)
+        warnings.simplefilter("ignore", UserWarning)
+        for k, a in enumerate(mats):
+            euler[k] = kin.euler_from_matrix(a)
+        euler[n] = kin.euler_from_matrix(mats[0])
     posture = state_stage.Posture(euler=euler, euler_rates=np.zeros((n + 1, 3)),
                                   neck=np.array([occ.neck.l_eq, 0.0, 0.0]))
     m, d = _occupant_model(occ)

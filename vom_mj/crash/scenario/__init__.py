@@ -4,7 +4,8 @@ A scenario is a TOML file (the six exercises of thesis Chapter 10 ship in vom_mj
 
     name, title, section, source    what it is and where its excitation comes from (text)
     occupant = "default"            "default" (§8.1), "legs" (n = 5), "nbdl" (fitted to NBDL 8 g:
-                                    vom calibrate) or a parameter file path
+                                    vom calibrate), "seated" (n = 5, hip and knee at
+                                    their seated neutral frames) or a parameter file path
                                     (relative to the scenario file)
     duration = "150 ms"             > 0; a number means seconds; at most MAX_STEPS steps
     timestep = "0.1 ms"             RK4 step; a number means seconds

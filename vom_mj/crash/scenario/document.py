@@ -33,7 +33,7 @@ def occupant_for(doc: dict, base: Path | None, where: str,
     name = doc.get("occupant", "default")
     if not isinstance(name, str):
         raise ScenarioError(f"{occ_files.owner('occupant', origins, where)}: occupant = "
-                            f"{occ_units._show(name)}: allowed are 'default', 'legs', 'nbdl' "
+                            f"{occ_units._show(name)}: allowed are 'default', 'legs', 'nbdl', 'seated' "
                             "or a parameter file path")
     if name == "default":
         path = occ_files.DEFAULT_FILE
@@ -41,6 +41,8 @@ def occupant_for(doc: dict, base: Path | None, where: str,
         path = occ_files.LEGS_FILE
     elif name == "nbdl":   # the default occupant's neck fitted to NBDL 8 g (vom calibrate)
         path = occ_files.DATA / "occupant-50th-male-nbdl.toml"
+    elif name == "seated":   # n = 5, hip and knee neutral frames seated (thighs forward)
+        path = occ_files.DATA / "occupant-50th-male-seated.toml"
     else:
         path = Path(name)
         if not path.is_absolute() and base is not None:
