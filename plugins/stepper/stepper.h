@@ -16,6 +16,11 @@
 #define VOM_EXPORT
 #endif
 
+/* The embedded pairs (VomStepper.method), both FSAL: classic RK4 with a third-order estimate
+ * (4 evaluations a step) and Dormand-Prince 5(4) (6 a step). */
+#define VOM_METHOD_RK43 0
+#define VOM_METHOD_DP54 1
+
 /* Status of a call (VomStepper.status). */
 #define VOM_STEP_DONE 0       /* d->time reached t_end */
 #define VOM_STEP_FULL 1       /* the caller's arrays are full: call again with fresh ones */
@@ -38,6 +43,8 @@ typedef struct {
   int capacity;         /* rows the caller's arrays hold */
   int fixed;            /* 1: fixed steps of h (no estimate, no control): the same stages */
   int force_reject;     /* tests: reject this accepted-step number once (-1: never) */
+  int norm;             /* 0: largest component ratio; 1: root mean square of the ratios */
+  int method;           /* VOM_METHOD_* */
   int pad_;
   /* in and out */
   double h;             /* the step to try next (s); on return the step to try after */
@@ -61,6 +68,10 @@ typedef struct {
 VOM_EXPORT int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time,
                                  double* qpos, double* qvel, double* act, double* qacc,
                                  double* act_dot, double* hist_h, int* hist_rejected);
+
+/* The pair's tableau: c (stages), a (stages x stages, row-major), e = b - bh (stages);
+ * returns the number of stages (arrays of at least 7 and 49). For tests. */
+VOM_EXPORT int vom_stepper_tableau(int method, double* c, double* a, double* e);
 
 /* sizeof(VomStepper), so the Python side can check its mirror of the layout. */
 VOM_EXPORT int vom_stepper_size(void);

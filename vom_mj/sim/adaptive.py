@@ -42,6 +42,14 @@ MAX_STEPS = 10_000_000  # accepted steps a run may record (as the scenarios' MAX
 # tests/test_adaptive.py: check_prescription's 1e-6 holds with a margin)
 FORCING_SPACING = 2.5e-5
 
+# The error ratio over the components: largest, or root mean square (the default: at equal
+# head-angle accuracy it took ~30% fewer steps than the largest on `side`, scripts/step_accuracy.py)
+NORMS = ("max", "rms")
+DEFAULT_NORM = 1
+# The embedded pairs (stepper.h VOM_METHOD_*): RK4 with a third-order FSAL estimate, and
+# Dormand-Prince 5(4)
+METHODS = ("rk43", "dp54")
+DEFAULT_METHOD = "rk43"
 DONE, FULL, TOO_SMALL, NONFINITE, RUNAWAY, BADARGS = range(6)
 
 
@@ -63,7 +71,8 @@ class _Stepper(ctypes.Structure):
                 ("safety", ctypes.c_double), ("grow", ctypes.c_double),
                 ("shrink", ctypes.c_double), ("vmax", ctypes.c_double),
                 ("capacity", ctypes.c_int), ("fixed", ctypes.c_int),
-                ("force_reject", ctypes.c_int), ("pad_", ctypes.c_int),
+                ("force_reject", ctypes.c_int), ("norm", ctypes.c_int),
+                ("method", ctypes.c_int), ("pad_", ctypes.c_int),
                 ("h", ctypes.c_double),
                 ("rows", ctypes.c_int), ("rejected", ctypes.c_int),
                 ("status", ctypes.c_int), ("err_index", ctypes.c_int),
@@ -147,8 +156,8 @@ class Steps:
 def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
                  tolerance: float = DEFAULT_TOLERANCE, *, h0: float | None = None,
                  h_max: float = H_MAX, h_min: float = H_MIN, fixed: bool = False,
-                 force_reject: int = -1, max_steps: int = MAX_STEPS,
-                 progress=None) -> Steps:
+                 force_reject: int = -1, max_steps: int = MAX_STEPS, norm: str = NORMS[DEFAULT_NORM],
+                 method: str = DEFAULT_METHOD, progress=None) -> Steps:
     """Integrate from the state in d to t_end (s) with error-controlled RK4 steps (fixed=True:
     steps of h0 with the same stages and no control). h0: the first step to try (default
     m.opt.timestep). force_reject: tests only, reject accepted step number k once (retried with
@@ -162,7 +171,8 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
     h = float(h0 if h0 is not None else m.opt.timestep)
     s = _Stepper(t_end=float(t_end), tol=float(tolerance), h_min=float(h_min),
                  h_max=float(h_max), safety=SAFETY, grow=GROW, shrink=SHRINK, vmax=VMAX,
-                 capacity=0, fixed=int(bool(fixed)), force_reject=int(force_reject), h=h)
+                 capacity=0, fixed=int(bool(fixed)), force_reject=int(force_reject),
+                 norm=NORMS.index(norm), method=METHODS.index(method), h=h)
     mujoco.mj_forward(m, d)
     first = (np.array([d.time]), d.qpos[None].copy(), d.qvel[None].copy(), d.act[None].copy(),
              d.qacc[None].copy(), d.act_dot[None].copy())

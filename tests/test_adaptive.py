@@ -1,0 +1,240 @@
+"""Error-controlled steps (plugins/stepper/stepper.c through vom_mj.sim.adaptive): the embedded
+pair's weights and order, a closed-form problem solved to tolerance, repeat runs bit for bit,
+rejected steps leaving no trace, forced motion followed, the resampling, bad tolerances
+refused. Fast (a few seconds): small models, short runs."""
+
+from __future__ import annotations
+
+import ctypes
+from fractions import Fraction as F
+
+import mujoco
+import numpy as np
+import pytest
+
+from vom_mj.crash import scenario as scenario_lib
+from vom_mj.sim import adaptive
+from vom_mj.sim.simulate import SimulationDiverged, check_prescription, integrate_auto
+
+# A rigid body on a free joint, no gravity: torque-free rotation (an axisymmetric top when
+# I1 == I2; a tumbling one otherwise).
+TOP = """
+<mujoco>
+  <option gravity="0 0 0" timestep="1e-3" integrator="RK4"/>
+  <worldbody>
+    <body name="top">
+      <freejoint/>
+      <inertial pos="0 0 0" mass="1" diaginertia="{i1} {i2} {i3}"/>
+    </body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def top(inertia=(1.0, 2.0, 3.0), omega=(1.0, 5.0, 0.3)):
+    m = mujoco.MjModel.from_xml_string(TOP.format(i1=inertia[0], i2=inertia[1], i3=inertia[2]))
+    d = mujoco.MjData(m)
+    d.qvel[:3] = (0.1, -0.2, 0.05)
+    d.qvel[3:] = omega
+    return m, d
+
+
+def test_embedded_weights_meet_the_third_order_conditions_and_miss_the_fourth():
+    # The tableau of stepper.c: RK4 plus the FSAL stage (c5 = 1, a5j = b_j).
+    c = [F(0), F(1, 2), F(1, 2), F(1), F(1)]
+    b = [F(1, 6), F(1, 3), F(1, 3), F(1, 6)]
+    a = [[], [F(1, 2)], [F(0), F(1, 2)], [F(0), F(0), F(1)], b]
+    bh = [F(1, 6), F(1, 3), F(1, 3), F(0), F(1, 6)]
+    ac = [sum(aij * c[j] for j, aij in enumerate(row)) for row in a]
+    ac2 = [sum(aij * c[j] ** 2 for j, aij in enumerate(row)) for row in a]
+    assert sum(bh) == 1
+    assert sum(x * y for x, y in zip(bh, c)) == F(1, 2)
+    assert sum(x * y ** 2 for x, y in zip(bh, c)) == F(1, 3)
+    assert sum(x * y for x, y in zip(bh, ac)) == F(1, 6)
+    assert sum(x * y for x, y in zip(bh, ac2)) == F(7, 72) != F(1, 12)  # order 3, not 4
+    # and b itself is RK4 (order 4): its estimate is e = h (b - bh) k = h/6 (k4 - k5)
+    assert [x - y for x, y in zip(b + [F(0)], bh)] == [0, 0, 0, F(1, 6), F(-1, 6)]
+
+
+def one_step_error(h: float) -> float:
+    """The stepper's error ratio (tol 1: max |e_i| / (1 + s_i)) of one step h of the top."""
+    m, d = top()
+    s = adaptive._Stepper(t_end=h, tol=1.0, h_min=h / 2, h_max=h, safety=0.9, grow=5.0,
+                          shrink=0.2, vmax=1e5, capacity=1, fixed=0, force_reject=-1,
+                          norm=0, h=h)
+    rows = [np.empty(1), np.empty((1, m.nq)), np.empty((1, m.nv)), np.empty((1, m.na)),
+            np.empty((1, m.nv)), np.empty((1, m.na))]
+    hist = np.empty(1), np.empty(1, dtype=np.intc)
+    status = adaptive._library()(m._address, d._address, ctypes.byref(s),
+                                 *(r.ctypes.data_as(adaptive._P) for r in rows),
+                                 hist[0].ctypes.data_as(adaptive._P),
+                                 hist[1].ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+    assert status == adaptive.DONE and s.rows == 1
+    return s.err_last
+
+
+def test_local_error_estimate_is_fourth_order():
+    # O(h^4): halving h divides it by 16 (a second-order estimate would give 4, third 8)
+    e = [one_step_error(h) for h in (4e-3, 2e-3, 1e-3)]
+    ratios = [e[0] / e[1], e[1] / e[2]]
+    assert all(14.0 < r < 18.0 for r in ratios), ratios
+
+
+def test_fixed_steps_converge_at_order_four():
+    # the C stages in fixed mode: the global error of the tumbling top at t = 1 s against
+    # steps 8x finer; halving h divides it by ~16 (16.06 with the reference's own error)
+    end = {}
+    for h in (4e-3, 2e-3, 5e-4):
+        m, d = top()
+        end[h] = adaptive.run_adaptive(m, d, 1.0, h0=h, fixed=True).qvel[-1]
+    e1 = np.abs(end[4e-3] - end[5e-4]).max()
+    e2 = np.abs(end[2e-3] - end[5e-4]).max()
+    assert 14.0 < e1 / e2 < 18.0, (e1, e2)
+
+
+def test_fixed_steps_equal_mujoco_rk4_to_round_off():
+    m, d = top()
+    ours = adaptive.run_adaptive(m, d, 0.1, h0=1e-3, fixed=True)
+    m, d = top()
+    mujoco.mj_forward(m, d)
+    for _ in range(100):
+        mujoco.mj_step(m, d)
+    assert np.abs(ours.qpos[-1] - d.qpos).max() < 1e-14
+    assert np.abs(ours.qvel[-1] - d.qvel).max() < 1e-13
+    assert ours.time[-1] == pytest.approx(0.1, abs=1e-15)
+
+
+def symmetric_top_omega(t, i1, i3, w0):
+    """Torque-free axisymmetric top (I1 = I2): body rates (w1, w2) turn at (I3 - I1) / I1 w3."""
+    rate = (i3 - i1) / i1 * w0[2]
+    c, s = np.cos(rate * t), np.sin(rate * t)
+    return np.column_stack([w0[0] * c - w0[1] * s, w0[0] * s + w0[1] * c,
+                            np.full_like(t, w0[2])])
+
+
+@pytest.mark.parametrize("tol", [1e-6, 1e-9])
+def test_closed_form_top_solved_to_tolerance(tol):
+    w0 = (2.0, -1.0, 7.0)
+    m, d = top((2.0, 2.0, 3.0), w0)
+    run = adaptive.run_adaptive(m, d, 2.0, tol)
+    exact = symmetric_top_omega(run.time, 2.0, 3.0, w0)
+    err = np.abs(run.qvel[:, 3:] - exact).max()
+    # 2 s, ~28 turns of the body rates: the global error stays within a few tolerances of
+    # the largest rate (a first-order method or a wrong rotation would be off by O(1))
+    assert err < 20 * tol * (1 + np.abs(w0).max()), err
+    # and the step is chosen: tighter tolerance, more steps, as tol^(-1/4)
+    assert run.history.accepted > 5
+
+
+def test_steps_follow_the_fourth_root_of_the_tolerance():
+    m, d = top()
+    n1 = adaptive.run_adaptive(m, d, 2.0, 1e-6, h_max=1.0).history.accepted
+    m, d = top()
+    n2 = adaptive.run_adaptive(m, d, 2.0, 1e-6 / 256, h_max=1.0).history.accepted
+    assert 3.5 < n2 / n1 < 4.6, (n1, n2)  # 256^(1/4) = 4 (1/3 would give 6.3, 1/5 3.0)
+
+
+def test_resample_is_exact_at_the_steps_and_fourth_order_between():
+    m, d = top()
+    run = adaptive.run_adaptive(m, d, 1.0, 1e-8)
+    qpos, qvel, _ = adaptive.resample(m, run, run.time)
+    assert np.abs(qpos - run.qpos).max() < 1e-15 and np.abs(qvel - run.qvel).max() < 1e-15
+    mid = 0.5 * (run.time[1:] + run.time[:-1])
+    qpos, qvel, _ = adaptive.resample(m, run, mid)
+    m2, d2 = top()
+    fine = adaptive.run_adaptive(m2, d2, 1.0, 1e-12)
+    fq, fv, _ = adaptive.resample(m2, fine, mid)
+    h = np.diff(run.time).max()
+    quat = np.abs(np.abs(np.sum(qpos[:, 3:] * fq[:, 3:], axis=1)) - 1).max()
+    # cubic Hermite: O(h^4) in between (h ~ 10 ms here: linear would leave ~1e-4)
+    assert np.abs(qvel - fv).max() < 50 * h**4 * 625, np.abs(qvel - fv).max()
+    assert np.abs(qpos[:, :3] - fq[:, :3]).max() < 1e-7
+    assert quat < 1e-12
+    assert np.abs(np.linalg.norm(qpos[:, 3:], axis=1) - 1).max() < 1e-12
+
+
+@pytest.fixture(scope="module")
+def side_auto():
+    scn = scenario_lib.load("side", ["duration=0.06", "comparison=false", "video=false",
+                                     'timestep="auto"'])
+    return scn, scenario_lib.prepare(scn)
+
+
+def fresh_run(prep, duration, **options):
+    sim = prep.sim
+    start = getattr(prep, "_start", None)
+    if start is None:
+        start = prep._start = (sim.d.qpos.copy(), sim.d.qvel.copy(), sim.d.act.copy())
+    sim.set_state(*start, time=0.0)
+    return sim.run(duration, **options)
+
+
+def test_repeat_runs_are_bit_identical(side_auto):
+    scn, prep = side_auto
+    a = fresh_run(prep, scn.duration)
+    b = fresh_run(prep, scn.duration)
+    for key in ("time", "qpos", "qvel", "act", "qacc", "act_dot"):
+        assert np.array_equal(getattr(a, key), getattr(b, key)), key
+    assert np.array_equal(a.history.h, b.history.h)
+    assert a.history.rejections > 0  # the run met stop entries and retried steps
+
+
+def test_rejected_steps_leave_no_trace(side_auto):
+    scn, prep = side_auto
+    plain = fresh_run(prep, scn.duration)
+    forced = fresh_run(prep, scn.duration, force_reject=7)
+    assert forced.history.rejections == plain.history.rejections + 1
+    assert forced.history.rejected[7] == plain.history.rejected[7] + 1
+    for key in ("time", "qpos", "qvel", "act", "qacc", "act_dot"):
+        assert np.array_equal(getattr(plain, key), getattr(forced, key)), key
+
+
+def test_forced_motion_followed_within_the_prescription_tolerance(side_auto):
+    scn, prep = side_auto
+    traj = fresh_run(prep, scn.duration)
+    assert not traj.uniform and np.ptp(np.diff(traj.time)) > 1e-5  # steps vary
+    worst = check_prescription(prep.forcing, prep.sim.m, traj)
+    # knots at adaptive.FORCING_SPACING: well inside check_prescription's 1e-6
+    assert max(worst.values()) < 1e-7, worst
+
+
+def test_uniform_rows_for_the_reports(side_auto):
+    from vom_mj.report.record import uniform_grid
+
+    scn, prep = side_auto
+    traj = fresh_run(prep, scn.duration)
+    grid = uniform_grid(0.0, scn.duration, scn.timestep)
+    assert grid.size == 601 and grid[-1] == scn.duration
+    rows = traj.resampled(prep.sim.m, grid)
+    assert rows.uniform and rows.history is traj.history
+    assert np.allclose(np.diff(rows.time), scn.timestep, rtol=0, atol=1e-15)
+
+
+def test_step_below_the_minimum_stops_naming_the_time(side_auto):
+    scn, prep = side_auto
+    with pytest.raises(SimulationDiverged, match=r"at t = 0\.0[0-9]* s: the error-controlled step "
+                                                 r"fell below 0\.0001 s"):
+        fresh_run(prep, scn.duration, h_min=1e-4)
+
+
+@pytest.mark.parametrize(("value", "text"), [(0, "0"), (-1e-6, "-1e-6"), (1.0, "1.0"),
+                                           (1e-13, "1e-13"), ("1e-6", '"1e-6"'),
+                                           (True, "true"), (float("nan"), "nan")])
+def test_bad_tolerances_refused_naming_the_key_and_range(value, text):
+    with pytest.raises(scenario_lib.ScenarioError, match=r"--set tolerance=.*: tolerance = .*"
+                                                         r"allowed range is \[1e-12, 0\.01\]"):
+        scenario_lib.load("side", ['timestep="auto"', f"tolerance={text}"])
+    with pytest.raises(ValueError, match=r"tolerance = .*allowed range is \[1e-12, 0\.01\]"):
+        m, d = top()
+        integrate_auto(m, d, 0.01, value)
+
+
+def test_tolerance_needs_auto_and_batch_runs_refuse_auto():
+    with pytest.raises(scenario_lib.ScenarioError, match='tolerance = 1e-06: applies only with '
+                                                         'timestep = "auto"'):
+        scenario_lib.load("side", ["tolerance=1e-6"])
+    scn = scenario_lib.load("side", ['timestep="auto"', "duration=0.01"])
+    assert scn.tolerance == adaptive.DEFAULT_TOLERANCE and scn.timestep == 1e-4
+    with pytest.raises(scenario_lib.ScenarioError, match='timestep = "auto": sweeps and batch '
+                                                         "runs cannot take"):
+        scenario_lib.prepare(scn, simulation=False)
