@@ -23,7 +23,10 @@ FT_LB = ureg.Quantity(1, "ft*lbf").to("N*m").magnitude
 # ---------------------------------------------------------------------------------------------
 # The library
 
-CHAPTER_10 = [n for n in S.builtin_names() if S.load(n).section.startswith("10.")]
+# the six surrogate-driven exercises (the pulse-driven versions, kind "vehicle", carry the same
+# section marks: tests/test_vehicle.py)
+CHAPTER_10 = [n for n in S.builtin_names() if S.load(n).section.startswith("10.")
+              and S.load(n).doc["excitation"]["kind"] != "vehicle"]
 
 
 def test_six_exercises_shipped():

@@ -324,3 +324,55 @@ def test_vehicle_scenario_runs_from_the_command_line(tmp_path):
                           check=False, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert (out / "summary.json").is_file()
+
+
+# -- the pulse-driven scenarios ------------------------------------------------------------------
+
+PULSE_SCENARIOS = ("frontal-pulse", "side-pulse", "oblique-pulse", "sled-30mph")
+
+
+@pytest.mark.parametrize("name", PULSE_SCENARIOS)
+def test_pulse_driven_scenario_runs_a_short_span(name):
+    from vom_mj.crash import scenario as S
+
+    scn = S.load(name, ["duration=0.02"])
+    assert "stated estimate" in scn.source or "estimates" in scn.source
+    prep = S.prepare(scn)
+    assert isinstance(prep.sim, vs.VehicleSimulation)
+    assert prep.comparison is None
+    traj = prep.sim.run(scn.duration)
+    from vom_mj.sim.simulate import check_prescription
+
+    worst = check_prescription(prep.forcing, prep.sim.m, traj)
+    assert max(worst.values()) < 1e-9
+
+
+def test_car_yaw_about_its_centre():
+    """The thesis's car yaw (peak rate 7.20 rad/s at 60 ms, stopping at 1.76 s) with its steps
+    as 2 ms ramps, about a centre 1 ft behind and 1.25 ft right of the vehicle origin: that
+    point of the vehicle stays still, and the origin's q, qdot, qacc are consistent."""
+    from vom_mj.crash.scenario.vehicle import _yaw
+
+    ft = 0.3048
+    out = _yaw({"acceleration": "120 rad/s**2", "until": "0.06 s", "then": "-4.24 rad/s**2",
+                "centre": ["-1 ft", "1.25 ft"]}, "yaw")
+    yaw = out["vehicle_yaw"]
+    from vom_mj.crash.scenario.responses import car_yaw
+
+    _, rate, _, t_max = car_yaw(120.0, 0.06, -4.24)
+    assert t_max == pytest.approx(1.76, abs=0.005)
+    # the same yaw rate as the thesis's steps outside the ramps (7.20 rad/s peak, then down)
+    for t in (0.03, 0.058, 0.0611, 0.5, 1.5, t_max + 0.0011, 2.0):
+        assert yaw(t)[1] == pytest.approx(float(rate(t)), abs=1e-12)
+    c = np.array([-1 * ft, 1.25 * ft])
+    for t in (0.01, 0.06, 0.1, 0.5, 1.8):
+        psi = yaw(t)[0]
+        rot = np.array([[math.cos(psi), -math.sin(psi)], [math.sin(psi), math.cos(psi)]])
+        origin = np.array([out["vehicle_x"](t)[0], out["vehicle_y"](t)[0]])
+        assert np.allclose(origin + rot @ c, c, atol=1e-14)
+        for key in ("vehicle_x", "vehicle_y"):
+            h = 1e-6
+            q = [out[key](t + s)[0] for s in (-h, h)]
+            v = [out[key](t + s)[1] for s in (-h, h)]
+            assert (q[1] - q[0]) / (2 * h) == pytest.approx(out[key](t)[1], rel=1e-6, abs=1e-9)
+            assert (v[1] - v[0]) / (2 * h) == pytest.approx(out[key](t)[2], rel=1e-5, abs=1e-7)

@@ -48,7 +48,7 @@ class PrescriptionDeviation(SimulationDiverged):
     def __init__(self, coordinate: str, time: float, deviation: float, tolerance: float,
                  prescribed: float, recorded: float, where: str = "",
                  peak: float | None = None, peak_time: float | None = None):
-        unit = "rad" if coordinate in ("yaw", "pitch", "roll") else "m"
+        unit = "rad" if coordinate.split("_")[-1] in ("yaw", "pitch", "roll") else "m"
         largest = (f"; largest {peak:.3g} {unit} at t = {peak_time:.6g} s"
                    if peak is not None and peak_time is not None and peak_time != time else "")
         cause = (f"forced coordinate {coordinate} left its prescription by {deviation:.3g} "

@@ -12,16 +12,20 @@ Keys of [excitation] (kind = "vehicle"):
         shape = "table":      t = [...] with time_unit, ax = [...], ay = [...] with unit
                               (e.g. "g", "m/s**2"); linear between knots
         shape = "none":       no translation (a yaw-only crash)
-    [excitation.yaw]      optional car yaw about the vehicle frame's origin (thesis §10.5):
+    [excitation.yaw]      optional car yaw (thesis §10.5), with pulse shape "none":
         acceleration = "120 rad/s**2", until = "0.06 s", then = "-4.24 rad/s**2" (until the
-        yaw rate is 0)
+        yaw rate is 0); centre = ["x ft", "y ft"], the yaw centre in the vehicle frame
+        (default its origin: the vehicle frame's origin then moves on a circle about it)
 The vehicle starts at rest (the frame moving with it before the crash); nothing of the
 occupant is forced, and there is no comparison model.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+import numpy as np
 
 from ...occupant import units as occ_units
 from ...occupant.vehicle import load_vehicle
@@ -32,6 +36,7 @@ from .responses import car_yaw
 from .values import ScenarioError, _number, _positive, _reject_unknown
 
 G = 9.80665
+YAW_RAMP = 2e-3  # s: the car yaw's acceleration steps as linear ramps (see _yaw)
 
 
 def _vehicle(scn, value, where: str):
@@ -119,17 +124,69 @@ def _pulse(table, where: str, duration: float) -> dict:
                         "half-sine, trapezoid, table, none")
 
 
-def _yaw(table, where: str) -> Function:
-    _reject_unknown(where, table, {"acceleration", "until", "then"})
+def _yaw(table, where: str) -> dict:
+    """The vehicle's yaw about a point of it (`centre`, vehicle frame; default its origin):
+    vehicle_yaw, and with a centre off the origin the origin's x, y, which then move on the
+    circle o = c - R(psi) c (o' = -psi' R'(psi) c, o'' = -psi'' R'(psi) c + psi'^2 R(psi) c)."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where} = {occ_units._show(table)}: a table with acceleration, "
+                            "until and then is required")
+    _reject_unknown(where, table, {"acceleration", "until", "then", "centre"})
     acc1 = _number(f"{where}.acceleration", table.get("acceleration"), "rad/s**2")
     t_r = _positive(f"{where}.until", table.get("until"), "s")
     acc2 = _number(f"{where}.then", table.get("then", 0.0), "rad/s**2")
     if acc1 * acc2 > 0:
         raise ScenarioError(f"{where}.then = {table.get('then')!r}: must slow the yaw down "
                             "(opposite sign to acceleration) or be 0")
-    psi, rate, accel, _ = car_yaw(acc1, t_r, acc2)
-    return Function(psi, rate, accel, f"car yaw {acc1:.4g} rad/s^2 until {t_r:.4g} s, then "
-                                      f"{acc2:.4g} rad/s^2")
+    _, _, _, t_max = car_yaw(acc1, t_r, acc2)
+    # The thesis's yaw acceleration steps from acc1 to acc2 at t_r and to 0 at t_max; a step
+    # between two forcing knots cannot be followed exactly (the native forcing interpolates
+    # linearly: 2.3e-6 rad off at t_r, over check_prescription's tolerance), so each step is a
+    # linear ramp of YAW_RAMP centred on it: the same yaw-rate history outside the ramps, the
+    # same peak rate and stopping time (a symmetric ramp keeps the integral of the step).
+    r = YAW_RAMP
+    knots = [0.0, t_r - r / 2, t_r + r / 2]
+    values = [acc1, acc1, acc2]
+    if math.isfinite(t_max):
+        knots += [t_max - r / 2, t_max + r / 2]
+        values += [acc2, 0.0]
+    yaw = pulse_stage.acceleration_table(knots, values, where=where)
+    psi, rate, accel = yaw.q, yaw.qdot, yaw.qacc
+    text = (f"car yaw {acc1:.4g} rad/s^2 until {t_r:.4g} s, then {acc2:.4g} rad/s^2 (steps as "
+            f"{r * 1e3:.3g} ms ramps)")
+    out = {"vehicle_yaw": Function(psi, rate, accel, text)}
+    centre = table.get("centre")
+    if centre is None:
+        return out
+    if not isinstance(centre, list) or len(centre) != 2:
+        raise ScenarioError(f"{where}.centre = {occ_units._show(centre)}: two lengths (x, y of "
+                            "the yaw centre in the vehicle frame), like ['-1 ft', '1.25 ft']")
+    cx, cy = (_number(f"{where}.centre[{k}]", v, "m") for k, v in enumerate(centre))
+
+    def parts(t):
+        p, w, a = psi(t), rate(t), accel(t)
+        c, s = np.cos(p), np.sin(p)
+        rc = (c * cx - s * cy, s * cx + c * cy)          # R c
+        dc = (-s * cx - c * cy, c * cx - s * cy)         # R' c
+        return rc, dc, w, a
+
+    def axis(k):
+        def q(t):
+            rc, _, _, _ = parts(t)
+            return (cx, cy)[k] - rc[k]
+
+        def qd(t):
+            _, dc, w, _ = parts(t)
+            return -w * dc[k]
+
+        def qa(t):
+            rc, dc, w, a = parts(t)
+            return -a * dc[k] + w * w * rc[k]
+
+        return Function(q, qd, qa, f"origin on the yaw circle about ({cx:.4g}, {cy:.4g}) m")
+
+    out["vehicle_x"], out["vehicle_y"] = axis(0), axis(1)
+    return out
 
 
 def excite_vehicle(scn, table: dict, posture) -> Drive:
@@ -149,7 +206,10 @@ def excite_vehicle(scn, table: dict, posture) -> Drive:
         raise ScenarioError(f"{where}.settle = {table['settle']!r}: allowed range is >= 0 s")
     coords = _pulse(table.get("pulse", {"shape": "none"}), f"{where}.pulse", scn.duration)
     if "yaw" in table:
-        coords["vehicle_yaw"] = _yaw(table["yaw"], f"{where}.yaw")
+        if coords:
+            raise ScenarioError(f"{where}: a yaw with a translation pulse is not supported yet "
+                                "(give pulse.shape = 'none' with yaw)")
+        coords.update(_yaw(table["yaw"], f"{where}.yaw"))
     seated = vehicle_stage.seated_posture(scn.occupant, vehicle.seat)
     text = (f"vehicle {vehicle.name} ({vehicle.where}): "
             + ("; ".join(f"{k} {p.describe()}" for k, p in coords.items()) or "at rest"))
