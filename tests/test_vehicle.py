@@ -376,3 +376,41 @@ def test_car_yaw_about_its_centre():
             v = [out[key](t + s)[1] for s in (-h, h)]
             assert (q[1] - q[0]) / (2 * h) == pytest.approx(out[key](t)[1], rel=1e-6, abs=1e-9)
             assert (v[1] - v[0]) / (2 * h) == pytest.approx(out[key](t)[2], rel=1e-5, abs=1e-7)
+
+
+def test_penetration_beyond_the_contact_model_stops_the_run():
+    """A seat far too soft for the occupant's weight: the pelvis sinks past half its
+    ellipsoid's thickness and the run stops naming the time, the pair and the depth."""
+    doc = _base_doc()
+    doc["surface"][0]["stiffness"] = ["2 lbf/in"]
+    doc["belt"] = []   # the lap belt would hold the pelvis up
+    v = vehicle_from_dict(doc, where="car.toml")
+    from vom_mj.sim.simulate import SimulationDiverged
+
+    for path in ("plugin", "reference"):
+        sim = vs.VehicleSimulation(default_occupant(), v, forcing=vs.vehicle_forcing(),
+                                   path=path, forcing_horizon=0.4)
+        with pytest.raises(SimulationDiverged, match=r"at t = 0\.\d+ s: contact pan / pelvis is "
+                           r"4\d\.\d mm deep, beyond the contact model's 41\.\d mm"):
+            sim.run(0.4)
+
+
+def test_vectorized_depths_equal_the_reference_law(nbdl):
+    """sim.vehicle.contact_depths (numpy over rows, used for the depth check) against
+    laws.contact.ContactLaws.depths row by row, over a crash with contacts loading and
+    unloading."""
+    occ, v = nbdl
+    forcing = vs.vehicle_forcing({"vehicle_x": pulse.half_sine(-15 * MPH, 0.08)})
+    sim = vs.VehicleSimulation(occ, v, forcing=forcing, forcing_horizon=0.1)
+    traj = sim.run(0.1)
+    depths, _ = vs.contact_depths(sim.m, sim.pairs, traj.qpos)
+    laws = ContactLaws(sim.m, sim.pairs)
+    d = mujoco.MjData(sim.m)
+    ref = []
+    for q in traj.qpos[::5]:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(sim.m, d)
+        ref.append(laws.depths(d))
+    ref = np.array(ref)
+    assert np.max(ref) > 1e-3 and np.count_nonzero(ref) > 10   # contacts were active
+    assert np.max(np.abs(ref - depths[::5])) <= 1e-14

@@ -240,42 +240,60 @@ class VehicleInputError(ValueError):
 MAX_DEPTH_FRACTION = 0.5
 
 
-def check_depths(m, pairs, traj) -> np.ndarray:
-    """The largest depth per pair over a trajectory (m); SimulationDiverged at the first row
-    where one is deeper than MAX_DEPTH_FRACTION of its ellipsoid's smallest semi-axis."""
+def contact_depths(m, pairs, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth (0 outside the rectangle) and ellipsoid half thickness along the normal, sqrt(n'
+    M n), of every pair at every row of qpos (rows, nq): (rows, pairs) arrays in m. The same
+    geometry as vom_mj.laws.contact (support point, depth, inside), vectorized over rows: one
+    mj_kinematics per row, the rest in numpy."""
     laws = ContactLaws(m, pairs)
     d = mujoco.MjData(m)
-    worst = np.zeros(len(pairs))
-    for r in range(traj.time.size):
-        d.qpos[:] = traj.qpos[r]
+    bodies = sorted({b for ids in laws.bodies for b in ids})
+    rows = qpos.shape[0]
+    xpos = np.empty((rows, m.nbody, 3))
+    xmat = np.empty((rows, m.nbody, 3, 3))
+    for r in range(rows):
+        d.qpos[:] = qpos[r]
         mujoco.mj_kinematics(m, d)
-        depths = laws.depths(d)
-        worst = np.maximum(worst, depths)
-        if not np.any(depths > 0):
-            continue
-        limits = MAX_DEPTH_FRACTION * _thickness(laws, d)
-        over = np.flatnonzero(depths > limits)
-        if over.size:
-            k = int(over[0])
-            raise SimulationDiverged(float(traj.time[r]), (
-                f"contact {pairs[k].name.replace('|', ' / ').replace('_', ' ')} is "
-                f"{depths[k] * 1e3:.3g} mm deep, beyond the contact model's "
-                f"{limits[k] * 1e3:.3g} mm ({MAX_DEPTH_FRACTION:g} of the ellipsoid's half "
-                "thickness along the surface's normal): the surface is too soft for this "
-                "crash"))
-    return worst
+        xpos[r, bodies] = d.xpos[bodies]
+        xmat[r, bodies] = d.xmat[bodies].reshape(-1, 3, 3)
+    depths = np.zeros((rows, len(pairs)))
+    thick = np.zeros((rows, len(pairs)))
+    for i, (pair, (be, bp), (e, n, u, v)) in enumerate(zip(laws.pairs, laws.bodies, laws.frames)):
+        re, rp = xmat[:, be], xmat[:, bp]
+        centre = xpos[:, be] + re @ np.asarray(pair.center)
+        nw, uw, vw = rp @ n, rp @ u, rp @ v
+        axes = re @ e                                          # (rows, 3, 3)
+        mm = axes @ np.diag(np.asarray(pair.semi_axes) ** 2) @ np.swapaxes(axes, 1, 2)
+        mn = np.einsum("rij,rj->ri", mm, nw)
+        h = np.sqrt(np.einsum("ri,ri->r", nw, mn))
+        x = centre - mn / h[:, None]
+        p = xpos[:, bp] + rp @ np.asarray(pair.point)
+        delta = np.einsum("ri,ri->r", p - x, nw)
+        eu, ev = pair.extent
+        inside = ((np.abs(np.einsum("ri,ri->r", x - p, uw)) <= eu)
+                  & (np.abs(np.einsum("ri,ri->r", x - p, vw)) <= ev))
+        depths[:, i] = np.where(inside & (delta > 0), delta, 0.0)
+        thick[:, i] = h
+    return depths, thick
 
 
-def _thickness(laws: ContactLaws, d) -> np.ndarray:
-    """Each pair's ellipsoid half thickness along its plane's normal (m): the distance from its
-    centre to its deepest point, sqrt(n' M n)."""
-    out = np.zeros(len(laws.pairs))
-    for i, pair in enumerate(laws.pairs):
-        _, n, _, _, x = laws._geometry(d, i)
-        be = laws.bodies[i][0]
-        centre = d.xpos[be] + d.xmat[be].reshape(3, 3) @ np.asarray(pair.center)
-        out[i] = float(np.dot(centre - x, n))
-    return out
+def check_depths(m, pairs, traj) -> np.ndarray:
+    """The largest depth per pair over a trajectory (m); SimulationDiverged at the first row
+    where one is deeper than MAX_DEPTH_FRACTION of its ellipsoid's half thickness along the
+    plane's normal."""
+    depths, thick = contact_depths(m, pairs, traj.qpos)
+    over = depths > MAX_DEPTH_FRACTION * thick
+    if np.any(over):
+        r = int(np.flatnonzero(over.any(axis=1))[0])
+        k = int(np.flatnonzero(over[r])[0])
+        limit = MAX_DEPTH_FRACTION * thick[r, k]
+        raise SimulationDiverged(float(traj.time[r]), (
+            f"contact {pairs[k].name.replace('|', ' / ').replace('_', ' ')} is "
+            f"{depths[r, k] * 1e3:.3g} mm deep, beyond the contact model's "
+            f"{limit * 1e3:.3g} mm ({MAX_DEPTH_FRACTION:g} of the ellipsoid's half "
+            "thickness along the surface's normal): the surface is too soft for this "
+            "crash"))
+    return depths.max(axis=0)
 
 
 # -- the vehicle's forcing and the settling -----------------------------------------------------
