@@ -282,28 +282,41 @@ def plot_sticks(rec, out: Path, frames: int = 11) -> list[str]:
     if rec.cres:
         rows.append(("comparison", rec.csim, rec.ctraj, comparison_sticks, 1, "C1"))
     drawn = []
+    interiors = []
     for label, sim, traj, sticks, element, color in rows:
-        body = mujoco.mj_name2id(sim.m, mujoco.mjtObj.mjOBJ_BODY, f"element{element}")
+        # an occupant in a vehicle is drawn relative to the vehicle's origin, with its interior
+        # and belts (grey); otherwise relative to the forced element
+        in_vehicle = getattr(sim, "vehicle", None) is not None
+        name = "vehicle" if in_vehicle else f"element{element}"
+        body = mujoco.mj_name2id(sim.m, mujoco.mjtObj.mjOBJ_BODY, name)
         d = mujoco.MjData(sim.m)
         frames_pts = []
+        interior = []
         for k in idx:
             d.qpos[:] = traj.qpos[k]
             mujoco.mj_kinematics(sim.m, d)
             ref = kin.C @ d.xpos[body]
             frames_pts.append([line - ref for line in sticks(sim, traj.qpos[k], normal)])
+            if in_vehicle:
+                from .restraints import interior_lines
+
+                interior.append([line - ref for line in interior_lines(sim, d, normal)])
         drawn.append((label, traj, frames_pts, color))
+        interiors.append(interior)
     width = max(np.ptp(np.concatenate([ln[:, h] for ln in f])) for _, _, fp, _ in drawn
                 for f in fp)
     spacing = width + 0.1
     up = (lambda p: -p) if v == 2 else (lambda p: p)  # z is down in Bowman's frame
     fig, axes = plt.subplots(len(drawn), 1, figsize=(min(2 + spacing * frames * 3.2, 22),
                                                       3.4 * len(drawn)), squeeze=False)
-    for ax, (label, traj, frames_pts, color) in zip(axes[:, 0], drawn):
+    for ax, (label, traj, frames_pts, color), interior in zip(axes[:, 0], drawn, interiors):
         top = max(up(ln[:, v]).max() for f in frames_pts for ln in f)
         for n, lines in enumerate(frames_pts):
             x0 = n * spacing - np.mean([ln[:, h].mean() for ln in lines])
             for ln in lines:
                 ax.plot(ln[:, h] + x0, up(ln[:, v]), "-", color=color, lw=1.0)
+            for ln in (interior[n] if interior else []):
+                ax.plot(ln[:, h] + x0, up(ln[:, v]), "-", color="0.55", lw=0.7)
             ax.text(n * spacing, top + 0.05, f"{traj.time[idx[n]] * 1e3:.0f} ms", ha="center",
                     fontsize=7)
         ax.set_aspect("equal")
@@ -313,8 +326,11 @@ def plot_sticks(rec, out: Path, frames: int = 11) -> list[str]:
         ax.set_xlabel(f"{hlabel}; frames placed side by side (m)")
         ax.set_ylabel("up (m)" if v == 2 else "y right (m)")
         ax.grid(alpha=0.2)
-    fig.suptitle(_title(rec, "Stick-figure time history (positions relative to the forced "
-                             "element's mass centre)"), fontsize=10)
+    relative = ("the vehicle's origin; interior and belts in grey"
+                if getattr(rec.sim, "vehicle", None) is not None
+                else "the forced element's mass centre")
+    fig.suptitle(_title(rec, f"Stick-figure time history (positions relative to {relative})"),
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "stick_figure.png", dpi=110)
     plt.close(fig)

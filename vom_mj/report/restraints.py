@@ -114,3 +114,28 @@ def write_vehicle(sim, traj, out: Path) -> tuple[list[str], dict]:
         for row in np.column_stack(list(cols.values())):
             writer.writerow([f"{v:.9g}" for v in row])
     return ["vehicle.csv"], vehicle_summary(cols)
+
+
+def interior_lines(sim, d, view_normal: int | None = None) -> list[np.ndarray]:
+    """Outlines (Bowman inertial coordinates, m; closed polygons of 5 points) of every interior
+    surface of a VehicleSimulation at the positions in d (after mj_kinematics), and each belt's
+    path through its sites; for the stick figures. view_normal: the axis (0, 1, 2) the view
+    looks along; surfaces facing it (a door in a side view) are left out, they would hide the
+    occupant."""
+    m = sim.m
+    vid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "vehicle")
+    o, rv = d.xpos[vid], d.xmat[vid].reshape(3, 3)
+    out = []
+    for s in sim.vehicle.surfaces:
+        if view_normal is not None and abs(s.normal[view_normal]) > 0.7:
+            continue
+        frame = vehicle_model.surface_frame(s)
+        a, b = frame[0] * s.half_size[0], frame[1] * s.half_size[1]
+        corners = [s.point + sa * a + sb * b for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1),
+                                                            (1, 1))]
+        out.append(np.array([kin.C @ (o + rv @ (kin.C @ c)) for c in corners]))
+    for belt in sim.vehicle.belts:
+        sites = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"belt_{belt.name}_{k}")
+                 for k in range(len(belt.path))]
+        out.append(np.array([kin.C @ d.site_xpos[s] for s in sites]))
+    return out
