@@ -39,6 +39,9 @@
  *                interpolated (SPEC §5) and valid on [time[0], time[-1]] +- 1e-9 s
  *   qpos_offset  optional, one per coordinate: the joint's qpos is q + offset (default 0)
  *   tolerance    optional (default 1e-9): initial-state check, |x - x_prescribed| <= tol (1 + |x|)
+ *   revision     optional text: a reset (mj_resetData) re-reads the whole config when the
+ *                model's revision differs from the one read (a sweep's compiled model whose
+ *                tables are rewritten per case; see forcing_reset)
  * Interpolation is that of vom_mj.sim.forcing.Table.__call__: i = (number of knots < t) - 1
  * clipped to 0..n-2, w = (t - t_i) / (t_(i+1) - t_i) clipped to [0, 1], v = v_i + w (v_(i+1) -
  * v_i). Analytic prescriptions are sampled by vom_mj/model/plugin.py on a grid of spacing h/2, so
@@ -70,11 +73,11 @@
 #define TIME_TOL 1e-9
 
 static const char* const kAttributes[] = {
-  "knots", "time", "q", "qdot", "qacc", "qpos_offset", "tolerance",
+  "knots", "time", "q", "qdot", "qacc", "qpos_offset", "tolerance", "revision",
 };
 
-static void forcing_free(Forcing* f) {
-  if (!f) return;
+/* free what the instance owns, not the struct itself */
+static void forcing_clear(Forcing* f) {
   free(f->actuator);
   free(f->outadr);
   free(f->dof);
@@ -93,6 +96,11 @@ static void forcing_free(Forcing* f) {
   free(f->cursor);
   free(f->A);
   free(f->b);
+}
+
+static void forcing_free(Forcing* f) {
+  if (!f) return;
+  forcing_clear(f);
   free(f);
 }
 
@@ -260,6 +268,14 @@ static Forcing* forcing_new(const mjModel* m, int instance, char* err, size_t ne
     goto fail;
   }
   if (ntol == 1) f->tol = tol[0];
+  const char* rev = mj_getPluginConfig(m, instance, "revision");
+  if (!rev) rev = "";
+  if (strlen(rev) >= FORCING_REVISION_MAX) {
+    snprintf(err, nerr, PLUGIN_NAME ": config 'revision' has %zu characters: at most %d are "
+             "allowed", strlen(rev), FORCING_REVISION_MAX - 1);
+    goto fail;
+  }
+  snprintf(f->revision, FORCING_REVISION_MAX, "%s", rev);
   free(knots);
   free(tol);
   return f;
@@ -502,12 +518,26 @@ static void forcing_destroy(mjData* d, int instance) {
   d->plugin_data[instance] = 0;
 }
 
+/* A reset keeps the tables read at init, unless the model's config 'revision' differs from the
+ * one read: then the whole config is read again (a sweep writes each case's tables into
+ * m->plugin_attr of one compiled model with a new revision and resets the same mjData); a bad
+ * config is refused with mju_error naming the attribute, and the instance keeps its tables. */
 static void forcing_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data,
                           int instance) {
-  (void)m;
   (void)plugin_state;
-  (void)instance;
   Forcing* f = (Forcing*)plugin_data;
+  const char* rev = mj_getPluginConfig(m, instance, "revision");
+  if (f && strcmp(rev ? rev : "", f->revision)) {
+    char err[512] = "";
+    Forcing* fresh = forcing_new(m, instance, err, sizeof(err));
+    if (!fresh) {
+      mju_error("%s", err);
+      return;
+    }
+    forcing_clear(f);
+    *f = *fresh;  /* f's address is what d->plugin_data holds: keep it */
+    free(fresh);
+  }
   if (f) {
     f->warned_initial = f->warned_range = f->warned_constraint = 0;
     memset(f->cursor, 0, sizeof(int) * (size_t)f->k);

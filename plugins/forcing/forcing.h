@@ -9,7 +9,10 @@
 
 #define VOM_FORCING_NAME "vom.forcing"
 
+#define FORCING_REVISION_MAX 64  /* config 'revision': at most 63 characters */
+
 typedef struct {
+  char revision[FORCING_REVISION_MAX];  /* config 'revision' read (reset re-reads a new one) */
   int k;              /* forced coordinates */
   int* actuator;      /* actuator ids, ascending (k) */
   int* outadr;        /* their actuator_force addresses (k) */

@@ -1,7 +1,7 @@
 /* vom.occupant: every joint moment law of Bowman's Vehicle Occupant Model (SPEC §4) as a
  * MuJoCo engine plugin. This file holds the plugin: its config parsing, the binding of its
  * actuators and sensors, and its callbacks; the joint quantities are in quantities.c, the laws
- * in laws.c, their evaluation over the occupant in evaluate.c. At ~590 lines it is one cohesive
+ * in laws.c, their evaluation over the occupant in evaluate.c. At ~620 lines it is one cohesive
  * thing: the plugin's lifecycle around one instance struct, which splitting would only scatter.
  *
  * One plugin instance covers the whole occupant (torso joints 1..n-1, N-T, N-H, H-T, neck
@@ -42,6 +42,9 @@
  *                         of the lower body relative to the upper one (|yaw|, |roll| <= pi,
  *                         |pitch| <= pi/2); absent: every joint straight. The joint's
  *                         quantities are then those of (a', b), a' = N a (evaluate.c).
+ *   revision (optional, text): a reset (mj_resetData) re-reads the whole config when the model's
+ *                         revision differs from the one read (a sweep's compiled model, its
+ *                         config rewritten per case; see vom_reset)
  * Every config error names the attribute (or the body, joint, actuator or sensor) at fault.
  *
  * Thread safety: all per-simulation memory hangs off mjData (plugin_data, the mjData stack);
@@ -80,12 +83,12 @@ static const char* const kAttributes[] = {
   "elastic_bending_k", "elastic_bending_c", "elastic_twist_k", "elastic_twist_c",
   "muscle_bending", "muscle_twist",
   "neck_l_eq", "neck_k", "neck_c", "neck_muscle", "slide_origin",
-  "ref_w0", "ref_psi0", "ref_s0", "ref_c0", "ref_psih0", "neutral",
+  "ref_w0", "ref_psi0", "ref_s0", "ref_c0", "ref_psih0", "neutral", "revision",
 };
 
 
-static void occupant_free(Occupant* o) {
-  if (!o) return;
+/* free what the instance owns, not the struct itself */
+static void occupant_clear(Occupant* o) {
   free(o->body);
   free(o->length);
   free(o->offset);
@@ -99,6 +102,11 @@ static void occupant_free(Occupant* o) {
   free(o->rate);
   free(o->sens);
   free(o->report);
+}
+
+static void occupant_free(Occupant* o) {
+  if (!o) return;
+  occupant_clear(o);
   free(o);
 }
 
@@ -210,6 +218,22 @@ static int read_n(const mjModel* m, int instance, char* err, size_t nerr) {
     return -1;
   }
   return (int)nval;
+}
+
+/* config 'revision' (optional, at most REVISION_MAX - 1 characters): copied into `out`; 0, or
+ * -1 with a message. A reset (mj_resetData) whose model holds another revision re-reads the
+ * whole config (see vom_reset). */
+static int read_revision(const mjModel* m, int instance, const char* plugin, char* out,
+                         char* err, size_t nerr) {
+  const char* text = mj_getPluginConfig(m, instance, "revision");
+  if (!text) text = "";
+  if (strlen(text) >= REVISION_MAX) {
+    snprintf(err, nerr, "%s: config 'revision' has %zu characters: at most %d are allowed",
+             plugin, strlen(text), REVISION_MAX - 1);
+    return -1;
+  }
+  snprintf(out, REVISION_MAX, "%s", text);
+  return 0;
 }
 
 /* What a sensor name asks for: <prefix>moments_<joint> or <prefix>quantities_<joint>, <joint>
@@ -328,6 +352,7 @@ static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t 
   if (read_numbers(m, instance, "ref_c0", o->c0, 3, err, nerr)) goto fail;
   if (read_numbers(m, instance, "ref_psih0", &o->psih0, 1, err, nerr)) goto fail;
   if (read_neutral(m, instance, o, err, nerr)) goto fail;
+  if (read_revision(m, instance, PLUGIN_NAME, o->revision, err, nerr)) goto fail;
 
   /* bodies: element1..n, head */
   for (int i = 0; i < o->nbody; i++) {
@@ -475,11 +500,29 @@ static void vom_destroy(mjData* d, int instance) {
   d->plugin_data[instance] = 0;
 }
 
+/* A reset keeps the config read at init, unless the model's config 'revision' differs from the
+ * one read: then the whole config is read again (a sweep rewrites the laws' coefficients and
+ * elastic references in m->plugin_attr of one compiled model, with a new revision, and resets
+ * the same mjData for its next case). The new config must fit the same model (muscles, sensors
+ * and bodies are bound again and checked); a bad one is refused with mju_error naming the
+ * attribute, and the instance keeps its previous config. */
 static void vom_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data, int instance) {
-  (void)m;
   (void)plugin_state;
-  (void)instance;
-  if (plugin_data) ((Occupant*)plugin_data)->cache_valid = 0;
+  Occupant* o = (Occupant*)plugin_data;
+  if (!o) return;
+  const char* rev = mj_getPluginConfig(m, instance, "revision");
+  if (strcmp(rev ? rev : "", o->revision)) {
+    char err[512] = "";
+    Occupant* fresh = occupant_new(m, instance, err, sizeof(err));
+    if (!fresh) {
+      mju_error("%s", err);
+      return;
+    }
+    occupant_clear(o);
+    *o = *fresh;  /* o's address is what d->plugin_data holds: keep it */
+    free(fresh);
+  }
+  o->cache_valid = 0;
 }
 
 static void vom_copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {

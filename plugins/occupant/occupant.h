@@ -48,7 +48,10 @@ typedef struct {
   int kind;              /* KIND_* of the block */
 } Sensor;
 
+#define REVISION_MAX 64  /* config 'revision': at most 63 characters */
+
 typedef struct {
+  char revision[REVISION_MAX];  /* config 'revision' read (reset re-reads a changed config) */
   int n, nbody;          /* torso elements; bodies = elements then head */
   int* body;             /* body ids (nbody) */
   double* length;        /* element lengths (n) */

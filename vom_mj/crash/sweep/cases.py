@@ -11,6 +11,7 @@ import threading
 import mujoco
 import numpy as np
 
+from . import compiled
 from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, scenario_object
 from .spec import Sweep
 
@@ -147,9 +148,13 @@ def _row_failed(sweep: Sweep, index: int, reason: str) -> dict:
 
 
 def _setup_case(sweep: Sweep, index: int, path: str) -> CaseSetup | str:
-    """The case's setup, or the reason it cannot be built (a bad setting)."""
+    """The case's setup, or the reason it cannot be built (a bad setting). On the plugin path
+    with native forcing the model is this thread's compiled template of the case's structure
+    (sweep.compiled); otherwise the case compiles its own."""
+    build = compiled.setup_forced_once if compiled.enabled(path) else None
     try:
-        return scenario_object(sweep.scenario).setup(sweep.settings(index), path=path)
+        return scenario_object(sweep.scenario).setup(sweep.settings(index), path=path,
+                                                     **({"build": build} if build else {}))
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
         return f"bad parameter: {exc}"
 

@@ -13,6 +13,7 @@ import pickle
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import ClassVar
 
 import mujoco
@@ -165,10 +166,11 @@ class FreeRelease:
         p.euler_rates[-1, 2] = v["head_roll_rate"]
         return p
 
-    def setup(self, settings: dict, path: str = "plugin") -> CaseSetup:
+    def setup(self, settings: dict, path: str = "plugin", build=None) -> CaseSetup:
         v = self._values(settings)
         occ = self.occupant(v)
-        return setup_from_occupant(occ, self.posture(occ, v), v["duration"], v["timestep"], path)
+        return setup_from_occupant(occ, self.posture(occ, v), v["duration"], v["timestep"], path,
+                                   build=build)
 
 
 def _start(occ, posture, root: int, root_joint: str):
@@ -187,9 +189,10 @@ def _start(occ, posture, root: int, root_joint: str):
 
 
 def setup_from_occupant(occ, posture, duration: float, timestep: float, path: str = "plugin",
-                        root: int = 1, root_joint: str = "free") -> CaseSetup:
+                        root: int = 1, root_joint: str = "free", build=None) -> CaseSetup:
     """A free-motion case (no forced coordinates) of an occupant from a posture; the elastic
-    equilibrium is the starting posture (SPEC §4.3)."""
+    equilibrium is the starting posture (SPEC §4.3). build: a setup_forced-like builder of
+    the plugin path's model (sweep.compiled's; default: this compile)."""
     from ...laws.reference import Laws
     from ...model import mjcf as model_stage
     from ...occupant.geometry import muscle_elements
@@ -211,6 +214,12 @@ def setup_from_occupant(occ, posture, duration: float, timestep: float, path: st
         callbacks = laws.install
     elif path == "plugin":
         refs, qpos, qvel = _start(occ, posture, root, root_joint)
+        if build is not None:
+            from ...sim.simulate import kinematic_model
+
+            return build(occ, refs, qpos, qvel, None, steps, path, timestep=timestep, root=root,
+                         root_joint=root_joint, joints=kinematic_model(occ, root=root,
+                                                                      root_joint=root_joint))
         spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
                                       forces="plugin", refs=refs)
         add_summary_sensors(spec)
@@ -297,9 +306,9 @@ class LibraryScenario:
                 return key, str(exc)
         return next(iter(settings), "set"), whole
 
-    def setup(self, settings: dict, path: str = "plugin") -> CaseSetup:
-        # The scenario's checks and initial posture, without its Simulation: the case compiles
-        # its own model (with the summary sensors and the forcing tables) once.
+    def setup(self, settings: dict, path: str = "plugin", build=None) -> CaseSetup:
+        # The scenario's checks and initial posture, without its Simulation; build (default
+        # setup_forced: a compile per case) makes the case's model with the forcing tables.
         from ...sim.simulate import kinematic_model
 
         prep = self.lib.prepare(self.load(settings), simulation=False)
@@ -307,9 +316,9 @@ class LibraryScenario:
         options = {"root": 1, "root_joint": "free", **prep.forcing.model_options()}
         refs, qpos, qvel = _start(occ, prep.posture, options["root"], options["root_joint"])
         steps = round(scn.duration / scn.timestep)
-        return setup_forced(occ, refs, qpos, qvel, prep.forcing, steps, path,
-                            timestep=scn.timestep, joints=kinematic_model(occ, **options),
-                            **options)
+        return (build or setup_forced)(occ, refs, qpos, qvel, prep.forcing, steps, path,
+                                       timestep=scn.timestep,
+                                       joints=kinematic_model(occ, **options), **options)
 
 
 def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> CaseSetup:
@@ -353,7 +362,7 @@ def setup_forced(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin
     if path == "reference":
         hooks.append(laws.install)
     if forcing is not None and not native:
-        holder = _Holder(m, d)
+        holder = SimpleNamespace(m=m, d=d)  # what Forcing.install reads of a simulation
         table = tabulated(forcing, float(m.opt.timestep), steps + 1)
         hooks.append(lambda: table.install(holder))
 
@@ -446,14 +455,6 @@ class _StageTable:
         return self.forcing.install(sim)
 
 
-@dataclass
-class _Holder:
-    """What Forcing.install reads from a simulation: its model and data (state at t = 0)."""
-
-    m: mujoco.MjModel
-    d: mujoco.MjData
-
-
 _BUILTINS: dict[str, Callable[[], object]] = {"free": FreeRelease}
 
 
@@ -482,7 +483,6 @@ def _library():
         return None
 
 
-
 _SCENARIOS: dict[str, object] = {}
 
 
@@ -496,5 +496,3 @@ def scenario_object(name: str):
                 raise ValueError(f"scenario {name!r}: the scenario library is not available")
             _SCENARIOS[name] = LibraryScenario(name)
     return _SCENARIOS[name]
-
-

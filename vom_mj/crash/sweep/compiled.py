@@ -1,0 +1,237 @@
+"""Sweeps that compile once: one compiled model per structure, each case's laws and forcing
+written into it instead of a compile.
+
+What a case changes splits in two. The structure (the tree, masses, inertias, joint points,
+neutral frames, which Maxwell elements are active, the forced coordinates, the number of
+table knots, the step, the sensors) is the compiled model; everything else a sweep varies
+(the laws' coefficients, muscle levels, stop angles, elastic references, the forcing tables of
+a pulse) lives only in the two plugins' config text (vom.occupant, vom.forcing), which they
+read into their own memory. So each thread keeps, per structure, one compiled model and one
+MjData (a Template): a case writes its config text into the model's `plugin_attr` (every
+attribute in a slot padded with spaces to a width fixed by its count of numbers, so any value
+fits) with a new `revision`, and `mj_resetData` makes both plugins read it again (their reset
+re-reads the whole config when the revision changed: plugins/occupant/occupant.c vom_reset,
+plugins/forcing/forcing.c forcing_reset). No spec, no compile, no MjData per case.
+
+The structure key is the occupant with every law-only field blanked (so any field that is not
+a law coefficient, known or added later, keys a new model: never a wrong one), the model
+options, the forced coordinates and the count of numbers of every config attribute.
+tests/test_sweep_compile_once.py holds the tables of both ways equal, bit for bit.
+
+A template is the thread's: the CaseSetup it returns is valid until that thread's next case of
+the same structure (run_case runs, checks and summarises a case before the next one).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import pickle
+import threading
+from collections import OrderedDict
+
+import mujoco
+import numpy as np
+
+from .scenarios import CaseSetup, _case_spec, _LazyLaws, full_state, native_forcing
+
+# The plugins' config attributes in the order MuJoCo stores them (the plugins' kAttributes:
+# plugins/occupant/occupant.c, plugins/forcing/forcing.c); Template checks the order.
+OCCUPANT_ATTRIBUTES = (
+    "n", "prefix", "element_length", "element_offset",
+    "stop_front", "stop_back", "stop_side", "stop_twist", "ramp",
+    "stop_bending_k", "stop_bending_c", "stop_twist_k", "stop_twist_c",
+    "elastic_bending_k", "elastic_bending_c", "elastic_twist_k", "elastic_twist_c",
+    "muscle_bending", "muscle_twist",
+    "neck_l_eq", "neck_k", "neck_c", "neck_muscle", "slide_origin",
+    "ref_w0", "ref_psi0", "ref_s0", "ref_c0", "ref_psih0", "neutral", "revision",
+)
+FORCING_ATTRIBUTES = ("knots", "time", "q", "qdot", "qacc", "qpos_offset", "tolerance",
+                      "revision")
+NUMBER_WIDTH = 25     # characters per number of a decimal attribute (repr of a double: <= 24)
+REVISION_WIDTH = 20   # characters of the revision slot
+TEMPLATES_PER_THREAD = 8
+
+# Joint-block and neck fields that enter only the plugin config (model.plugin.config), never
+# the compiled structure; every other occupant field is part of the structure key.
+_BLOCK_LAWS = ("stop_front", "stop_back", "stop_side", "stop_twist", "ramp",
+               "stop_bending_k", "stop_bending_c", "stop_twist_k", "stop_twist_c",
+               "elastic_bending_k", "elastic_bending_c", "elastic_twist_k", "elastic_twist_c",
+               "muscle_bending", "muscle_twist")
+_NECK_LAWS = ("k", "c", "muscle")
+
+_state = {"on": True}
+_local = threading.local()
+
+
+@contextlib.contextmanager
+def compile_per_case():
+    """Within the block (process-wide: every thread), sweep cases compile their own model as
+    before (the independent answer the tests and scripts/bench_sweep.py compare with)."""
+    was = _state["on"]
+    _state["on"] = False
+    try:
+        yield
+    finally:
+        _state["on"] = was
+
+
+def enabled(path: str) -> bool:
+    """Whether cases on this force path are compiled once (the plugin path with native
+    forcing; the reference path and Python forcing hooks compile per case)."""
+    return _state["on"] and path == "plugin" and native_forcing()
+
+
+def _slot_width(text: str) -> int:
+    t = text.strip()
+    if t.startswith("base64:"):
+        return len(t)
+    return max(len(t), NUMBER_WIDTH * len(t.split()))
+
+
+def _shape(cfg: dict[str, str]) -> tuple:
+    return tuple((k, _slot_width(v)) for k, v in sorted(cfg.items()))
+
+
+def structure_key(occ, options: dict, forcing_names: tuple, shapes: tuple) -> bytes:
+    """What the compiled model depends on: the occupant without its law-only fields (with
+    which Maxwell elements are active), the model options, the forced coordinates and the
+    config attributes' widths."""
+    from ...occupant.geometry import muscle_elements
+
+    bare = copy.copy(occ)
+    bare.joints = [_blank(j, _BLOCK_LAWS) for j in occ.joints]
+    bare.nt, bare.nh, bare.ht = (_blank(b, _BLOCK_LAWS) for b in (occ.nt, occ.nh, occ.ht))
+    bare.neck = _blank(occ.neck, _NECK_LAWS)
+    active = tuple(name for name, _ in muscle_elements(occ))
+    return pickle.dumps((bare, active, sorted(options.items()), forcing_names, shapes))
+
+
+def _blank(obj, fields):
+    out = copy.copy(obj)
+    for f in fields:
+        setattr(out, f, None)
+    return out
+
+
+def forcing_config(forcing, joints: mujoco.MjModel, steps: int, timestep: float) -> dict:
+    """vom.forcing's config for `steps` + 1 steps of h, as model.plugin.add_forcing writes it
+    (its default sampling: analytic prescriptions at the stage times k h/2)."""
+    from ...model.plugin import forcing_config as config
+
+    dofs = forcing.dofs(joints)
+    tables = forcing.native_tables((steps + 1) * timestep, timestep)
+    return config(tables, [f.offset for f in dofs])
+
+
+def _padded(cfg: dict[str, str], shapes: dict[str, int], revision: str) -> dict[str, str]:
+    out = {k: v.strip().ljust(shapes[k]) for k, v in cfg.items()}
+    out["revision"] = revision.ljust(REVISION_WIDTH)
+    return out
+
+
+class Template:
+    """One compiled model of a structure and one MjData of it (this thread's), with the byte
+    ranges of both plugins' config slots in m.plugin_attr."""
+
+    def __init__(self, spec: mujoco.MjSpec, configs: dict[str, dict[str, str]]):
+        self.shapes = {name: dict(_shape(cfg)) for name, cfg in configs.items()}
+        self.revision = 0
+        padded = {name: _padded(cfg, self.shapes[name], self._revision())
+                  for name, cfg in configs.items()}
+        for p in spec.plugins:
+            if p.name in padded:
+                p.config = padded[p.name]
+        self.m = spec.compile()
+        self.d = mujoco.MjData(self.m)
+        self.regions = {name: self._region(name, padded[name]) for name in padded}
+
+    def _revision(self) -> str:
+        return f"r{self.revision}"
+
+    def _region(self, name: str, padded: dict[str, str]) -> tuple[int, int, tuple]:
+        """(start, end, attribute order) of instance `name`'s attributes in plugin_attr; checks
+        that each holds what was written (the plugins' attribute order)."""
+        order = OCCUPANT_ATTRIBUTES if name == "occupant" else FORCING_ATTRIBUTES
+        instance = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_PLUGIN, name)
+        raw = self.m.plugin_attr.tobytes()
+        start = pos = int(self.m.plugin_attradr[instance])
+        for attr in order:
+            end = raw.index(b"\0", pos)
+            if raw[pos:end].decode() != padded.get(attr, ""):
+                raise RuntimeError(f"plugin instance {name!r}: config '{attr}' is not where "
+                                   "the plugin's attribute order puts it; update "
+                                   "vom_mj/crash/sweep/compiled.py's attribute lists")
+            pos = end + 1
+        return start, pos, order
+
+    def write(self, configs: dict[str, dict[str, str]]) -> None:
+        """Write a case's configs into the model (same shapes) and reset the data, which makes
+        the plugins read them."""
+        self.revision += 1
+        rev = self._revision()
+        attr = self.m.plugin_attr
+        for name, cfg in configs.items():
+            start, end, order = self.regions[name]
+            padded = _padded(cfg, self.shapes[name], rev)
+            text = b"\0".join(padded.get(a, "").encode() for a in order) + b"\0"
+            if len(text) != end - start:
+                raise RuntimeError(f"plugin instance {name!r}: the case's config does not fit "
+                                   "the template (a structure key missed a change)")
+            attr[start:end] = np.frombuffer(text, dtype=np.int8)
+        mujoco.mj_resetData(self.m, self.d)
+
+
+def _template(key: bytes, build) -> tuple[Template, bool]:
+    cache = getattr(_local, "templates", None)
+    if cache is None:
+        cache = _local.templates = OrderedDict()
+    found = cache.get(key)
+    if found is not None:
+        cache.move_to_end(key)
+        return found, False
+    found = cache[key] = build()
+    if len(cache) > TEMPLATES_PER_THREAD:
+        cache.popitem(last=False)
+    return found, True
+
+
+def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin", *,
+                      timestep: float, root: int, root_joint: str,
+                      joints: mujoco.MjModel) -> CaseSetup:
+    """scenarios.setup_forced on the plugin path (forcing None or native), from this thread's
+    template of the case's structure: the same model and state, with no compile."""
+    from ...model.plugin import add_forcing, config
+    from ...occupant.geometry import muscle_elements
+
+    if path != "plugin":
+        raise ValueError("compiled once: the plugin path only")
+    options = {"root": root, "root_joint": root_joint, "timestep": timestep}
+    configs = {"occupant": config(occ, refs)}
+    if forcing is not None:
+        configs["forcing"] = forcing_config(forcing, joints, steps, timestep)
+    names = tuple(forcing.names) if forcing is not None else ()
+    key = structure_key(occ, options, names, tuple((k, _shape(c)) for k, c in configs.items()))
+
+    def build():
+        spec = _case_spec(occ, refs, path, options)
+        if forcing is not None:
+            add_forcing(spec, forcing, horizon=(steps + 1) * timestep, timestep=timestep,
+                        model=joints)
+        return Template(spec, configs)
+
+    tpl, fresh = _template(key, build)
+    if not fresh:
+        tpl.write(configs)
+    m, d = tpl.m, tpl.d
+    if (m.nq, m.nv) != (joints.nq, joints.nv):
+        raise RuntimeError("the compiled model does not match the simulation's joints")
+    d.qpos[:], d.qvel[:], d.time = qpos, qvel, 0.0
+    return CaseSetup(model=m, state=full_state(m, d), nstep=steps, l_eq=occ.neck.l_eq,
+                     muscles=[name for name, _ in muscle_elements(occ)], callbacks=None,
+                     laws=_LazyLaws(m, occ, refs), path=path, data=d, forcing=forcing)
+
+
+def templates_here() -> int:
+    """The templates this thread holds (for tests and the benchmark)."""
+    return len(getattr(_local, "templates", ()))
