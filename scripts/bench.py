@@ -3,6 +3,13 @@
     .venv/bin/python scripts/bench.py [--repeats 5] [--cases 1000] [--quick] [--simulation-run]
 
 Prints medians of `repeats` runs (each figure says what ran):
+0. where the time of one 200 ms `side` crash goes, on one thread, side by side in this process
+   (`time_split`): the bare-MuJoCo floor (the same tree, no plugin, RK4, the same steps), the
+   forcing (vom.forcing alone on that tree), the laws (vom.occupant alone), both (the side
+   model), the same RK4 steps in the C stepper (plugins/stepper/), error-controlled steps
+   (timestep = "auto": its accepted and rejected steps, the cost per try against a fixed step)
+   and Python's share (Simulation.run against the C calls, for auto and fixed steps); ratios
+   against the issue-9 targets: auto <= 10 ms, laws <= 1.3x the floor per step;
 1. one 200 ms side-impact run (scenario `side`, its own step size) in this process with the
    Python reference laws and with the engine plugin, as the sweep runs it (mujoco.rollout with
    the sweep's run flags; forced motion in C by vom.forcing on the plugin path, through
@@ -200,6 +207,117 @@ def _example_case_costs(sweep, cases, adapter):
             "case": statistics.median(case_t), "nstep": setup.nstep}
 
 
+def _rollout_model(m: mujoco.MjModel, qpos, qvel, act, nstep: int, repeats: int) -> float:
+    """Median wall time (s) of rolling model m out for nstep steps from (qpos, qvel, act) at
+    t = 0 with mujoco.rollout on this thread (the sweep's run flags, timers off)."""
+    m.opt.disableflags |= _RUN_FLAGS
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
+    state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    roller = mujoco.rollout.Rollout(nthread=0)
+
+    def run():
+        with sw.engine_timers_off():
+            roller.rollout(m, d, state[None], nstep=nstep)
+
+    run()
+    return median_time(run, repeats)[0]
+
+
+def time_split(repeats: int) -> dict[str, float]:
+    """Section 0: the time of one 200 ms side crash split by what runs (see the docstring).
+    Every model is the side scenario's tree (root element 1 on x-y-z slides and yaw, pitch,
+    roll hinges, RK4 at the scenario's step) from the same start; times in s."""
+    from vom_mj.model import mjcf as model_stage
+    from vom_mj.model.plugin import add_forcing
+    from vom_mj.sim import adaptive
+
+    scn = scenario_lib.load("side", [f"duration={DURATION}", "comparison=false", "video=false"])
+    prep = scenario_lib.prepare(scn)
+    sim, occ, h = prep.sim, scn.occupant, scn.timestep
+    steps = round(DURATION / h)
+    start = (sim.d.qpos.copy(), sim.d.qvel.copy(), sim.d.act.copy())
+    options = {"root": 1, "root_joint": "bowman", "timestep": h}
+
+    def model(laws: bool, forcing: bool) -> mujoco.MjModel:
+        spec = model_stage.build_spec(occ, forces="plugin" if laws else "reference",
+                                      refs=sim.laws.refs if laws else None, **options)
+        if forcing:
+            add_forcing(spec, prep.forcing, (steps + 1) * h, timestep=h, model=sim.m)
+        return spec.compile()
+
+    out = {"steps": steps, "h": h}
+    for key, laws, forcing in (("floor", False, False), ("forcing", False, True),
+                               ("laws", True, False), ("both", True, True)):
+        m = model(laws, forcing)
+        act = start[2] if m.na == sim.m.na else np.zeros(m.na)
+        out[key] = _rollout_model(m, start[0], start[1], act, steps, repeats)
+
+    def stepper(sim_, **options_):
+        # like for like with rollout: the sweep's run flags, MuJoCo's timers off
+        sim_.m.opt.disableflags |= _RUN_FLAGS
+
+        def run():
+            sim_.set_state(*start_of[id(sim_)], time=0.0)
+            with sw.engine_timers_off():
+                return adaptive.run_adaptive(sim_.m, sim_.d, DURATION, **options_)
+
+        run()
+        runs = [run() for _ in range(repeats)]
+        return statistics.median(r.c_seconds for r in runs), runs[-1]
+
+    auto_scn = scenario_lib.load("side", [f"duration={DURATION}", "comparison=false",
+                                          "video=false", 'timestep="auto"'])
+    auto = scenario_lib.prepare(auto_scn).sim
+    start_of = {id(sim): start, id(auto): (auto.d.qpos.copy(), auto.d.qvel.copy(),
+                                          auto.d.act.copy())}
+    out["stepper_fixed"], _ = stepper(sim, h0=h, fixed=True)
+    out["auto"], steps_auto = stepper(auto, tolerance=auto_scn.tolerance)
+    out["accepted"] = steps_auto.history.accepted
+    out["rejected"] = steps_auto.history.rejections
+    out["tolerance"] = auto_scn.tolerance
+
+    def simulation_run(sim_):
+        def run():
+            sim_.set_state(*start_of[id(sim_)], time=0.0)
+            with sw.engine_timers_off():
+                sim_.run(DURATION)
+
+        run()
+        return median_time(run, repeats)[0]
+
+    out["python_auto"] = simulation_run(auto)
+    out["python_fixed"] = simulation_run(sim)
+    return out
+
+
+def print_split(t: dict[str, float], repeats: int) -> None:
+    steps, ms = t["steps"], 1e3
+    per = {k: t[k] / steps * 1e6 for k in ("floor", "forcing", "laws", "both", "stepper_fixed")}
+    print(f"\n0. where the time goes: one {DURATION * 1e3:.0f} ms side crash, one thread, the "
+          f"side tree (n = 3, root element 1 on slides and hinges), RK4 at h = {t['h'] * 1e3:g} "
+          f"ms ({steps} steps), mujoco.rollout unless said; medians of {repeats}:")
+    print(f"   floor: bare MuJoCo, no plugin      {t['floor'] * ms:7.1f} ms  ({per['floor']:5.1f} us/step)")
+    print(f"   + forcing alone (vom.forcing)      {t['forcing'] * ms:7.1f} ms  ({per['forcing']:5.1f} "
+          f"us/step; forcing costs {(t['forcing'] - t['floor']) / steps * 1e6:.1f} us/step)")
+    print(f"   + laws alone (vom.occupant)        {t['laws'] * ms:7.1f} ms  ({per['laws']:5.1f} "
+          f"us/step; laws/floor {t['laws'] / t['floor']:.2f}x   (target <= 1.3x))")
+    print(f"   laws + forcing (the side model)    {t['both'] * ms:7.1f} ms  ({per['both']:5.1f} "
+          f"us/step; {t['both'] / t['floor']:.2f}x the floor)")
+    print(f"   the same steps in the C stepper    {t['stepper_fixed'] * ms:7.1f} ms  "
+          f"({per['stepper_fixed']:5.1f} us/step; {t['stepper_fixed'] / t['both']:.2f}x rollout)")
+    tries = t["accepted"] + t["rejected"]
+    print(f"   error-controlled (timestep auto, tolerance {t['tolerance']:g}): {t['auto'] * ms:.1f} "
+          f"ms, {t['accepted']} accepted + {t['rejected']} rejected steps, "
+          f"{t['auto'] / tries * 1e6:.1f} us a try ({t['auto'] / tries / (t['stepper_fixed'] / steps):.2f}x "
+          f"a fixed step); {t['both'] / t['auto']:.2f}x faster than the fixed rollout   "
+          f"(target <= 10 ms: {'met' if t['auto'] <= 0.010 else 'missed'})")
+    print(f"   Python: Simulation.run auto {t['python_auto'] * ms:.1f} ms ({(t['python_auto'] - t['auto']) * ms:.1f} "
+          f"ms outside C), Simulation.run fixed (mj_step from Python, vom run's path) "
+          f"{t['python_fixed'] * ms:.1f} ms ({t['python_fixed'] / t['both']:.1f}x the rollout)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
@@ -212,6 +330,9 @@ def main() -> int:
     print(f"command: {' '.join([Path(sys.executable).name] + sys.argv)}")
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
           f"MuJoCo {mujoco.__version__}; medians of {r} repeats")
+
+    # 0. Where the time of one side crash goes.
+    print_split(time_split(r), r)
 
     # 1. One side run per path, in this process.
     scn = scenario_lib.load("side", [f"duration={DURATION}", "comparison=false", "video=false"])

@@ -63,7 +63,8 @@ def timed_run(sim, duration: float, repeats: int, **options):
     return traj, statistics.median(times)
 
 
-def measure(name: str, tolerance: float, repeats: int, norm: str, method: str) -> dict:
+def measure(name: str, tolerance: float, repeats: int, norm: str, method: str,
+            pi: bool = False) -> dict:
     scn, fixed = prepared(name, [])
     _, ref = prepared(name, [f"timestep={REFERENCE_STEP!r}"])
     rtraj = ref.sim.run(scn.duration)
@@ -72,7 +73,10 @@ def measure(name: str, tolerance: float, repeats: int, norm: str, method: str) -
     ratio = round(scn.timestep / REFERENCE_STEP)
     h_fixed = head_angles(fixed.sim.m, ftraj.qpos)
     _, auto = prepared(name, ["timestep=\"auto\"", f"tolerance={tolerance!r}"])
-    atraj, t_auto = timed_run(auto.sim, scn.duration, repeats, norm=norm, method=method)
+    if getattr(auto.sim, "tolerance", None) is None:
+        return {"scenario": name, "skipped": f"{type(auto.sim).__name__} takes fixed steps only"}
+    atraj, t_auto = timed_run(auto.sim, scn.duration, repeats, norm=norm, method=method,
+                              pi=pi)
     try:
         worst = max(check_prescription(auto.forcing, auto.sim.m, atraj, where=name).values())
     except PrescriptionDeviation as exc:
@@ -110,17 +114,22 @@ def main() -> int:
     ap.add_argument("--method", default=adaptive.DEFAULT_METHOD, choices=adaptive.METHODS)
     ap.add_argument("--spacing", type=float, default=adaptive.FORCING_SPACING,
                     help="knot spacing (s) of the auto runs' sampled forcing")
+    ap.add_argument("--pi", action="store_true", help="PI step control (default: the error "
+                    "ratio alone, which rejected as few steps here)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--markdown", action="store_true", help="print a markdown table")
     args = ap.parse_args()
     adaptive.FORCING_SPACING = args.spacing
     names = args.only or scenario_lib.builtin_names()
+    skipped = []
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; MuJoCo "
           f"{mujoco.__version__}; pair {args.method}, error norm {args.norm}, forcing knots every "
           f"{args.spacing * 1e6:g} us; run times: medians of {args.repeats}")
     for tol in args.tolerance:
-        rows = [measure(name, tol, max(args.repeats, 1), args.norm, args.method)
-                for name in names]
+        rows = [measure(name, tol, max(args.repeats, 1), args.norm, args.method,
+                        args.pi) for name in names]
+        skipped = [r for r in rows if "skipped" in r]
+        rows = [r for r in rows if "skipped" not in r]
         print(f"\ntolerance {tol:g}: largest head-angle difference (yaw, pitch, roll), steps, "
               "Simulation.run time")
         if args.markdown:
@@ -138,6 +147,8 @@ def main() -> int:
         print(f"worst auto vs 0.025 ms: {worst:.4f} deg (target 0.01 deg: "
               f"{'met' if worst <= 0.01 else 'missed'}); worst forcing deviation {dev:.2g} "
               "(check_prescription allows 1e-6 (1 + max |q|))")
+        for r in skipped:
+            print(f"not measured: {r['scenario']} ({r['skipped']})")
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     return 0
 

@@ -56,12 +56,46 @@ def test_embedded_weights_meet_the_third_order_conditions_and_miss_the_fourth():
     assert [x - y for x, y in zip(b + [F(0)], bh)] == [0, 0, 0, F(1, 6), F(-1, 6)]
 
 
-def one_step_error(h: float) -> float:
+def c_tableau(method: str):
+    """(c, A, e) of a pair as the C stepper holds it (vom_stepper_tableau)."""
+    lib = ctypes.CDLL(str(adaptive.library_path()))
+    c, a, e = np.zeros(7), np.zeros(49), np.zeros(7)
+    p = ctypes.POINTER(ctypes.c_double)
+    n = lib.vom_stepper_tableau(adaptive.METHODS.index(method), c.ctypes.data_as(p),
+                                a.ctypes.data_as(p), e.ctypes.data_as(p))
+    return c[:n], a[:n * n].reshape(n, n), e[:n]
+
+
+@pytest.mark.parametrize(("method", "order"), [("rk43", 4), ("dp54", 5)])
+def test_c_tableaus_meet_their_order_conditions(method, order):
+    c, a, e = c_tableau(method)
+    b = a[-1]                       # FSAL: the last stage's row is the propagated solution
+    bh = b - e                      # the embedded solution
+    assert np.allclose(a.sum(axis=1), c, atol=1e-15) and c[-1] == 1.0
+
+    def conditions(w):              # the order conditions up to order 5 (Butcher)
+        ac, ac2, ac3 = a @ c, a @ c**2, a @ c**3
+        return [(w.sum(), 1), (w @ c, 1 / 2), (w @ c**2, 1 / 3), (w @ ac, 1 / 6),
+                (w @ c**3, 1 / 4), (w @ (c * ac), 1 / 8), (w @ ac2, 1 / 12), (w @ (a @ ac), 1 / 24),
+                (w @ c**4, 1 / 5), (w @ (c**2 * ac), 1 / 10), (w @ (c * ac2), 1 / 15),
+                (w @ ac3, 1 / 20), (w @ (ac * ac), 1 / 20), (w @ (c * (a @ ac)), 1 / 30),
+                (w @ (a @ ac2), 1 / 60), (w @ (a @ (c * ac)), 1 / 40),
+                (w @ (a @ (a @ ac)), 1 / 120)]
+
+    counts = {1: 1, 2: 2, 3: 4, 4: 8, 5: 17}   # conditions for orders 1..p
+    for w, p in ((b, order), (bh, order - 1)):
+        got = conditions(w)
+        assert all(abs(x - y) < 1e-13 for x, y in got[:counts[p]]), (method, p)
+        if p + 1 in counts:  # and no higher (the order-6 conditions are not listed here)
+            assert any(abs(x - y) > 1e-6 for x, y in got[counts[p]:counts[p + 1]]), (method, p)
+
+
+def one_step_error(h: float, method: str = "rk43") -> float:
     """The stepper's error ratio (tol 1: max |e_i| / (1 + s_i)) of one step h of the top."""
     m, d = top()
     s = adaptive._Stepper(t_end=h, tol=1.0, h_min=h / 2, h_max=h, safety=0.9, grow=5.0,
                           shrink=0.2, vmax=1e5, capacity=1, fixed=0, force_reject=-1,
-                          norm=0, h=h)
+                          norm=0, method=adaptive.METHODS.index(method), h=h)
     rows = [np.empty(1), np.empty((1, m.nq)), np.empty((1, m.nv)), np.empty((1, m.na)),
             np.empty((1, m.nv)), np.empty((1, m.na))]
     hist = np.empty(1), np.empty(1, dtype=np.intc)
@@ -73,11 +107,13 @@ def one_step_error(h: float) -> float:
     return s.err_last
 
 
-def test_local_error_estimate_is_fourth_order():
-    # O(h^4): halving h divides it by 16 (a second-order estimate would give 4, third 8)
-    e = [one_step_error(h) for h in (4e-3, 2e-3, 1e-3)]
+@pytest.mark.parametrize(("method", "ratio"), [("rk43", 16.0), ("dp54", 32.0)])
+def test_local_error_estimates_scale_as_h_to_the_order_plus_one(method, ratio):
+    # rk43: O(h^4), halving h divides it by 16 (a third-order estimate would give 8);
+    # dp54: O(h^5), 32
+    e = [one_step_error(h, method) for h in (8e-3, 4e-3, 2e-3)]
     ratios = [e[0] / e[1], e[1] / e[2]]
-    assert all(14.0 < r < 18.0 for r in ratios), ratios
+    assert all(0.85 * ratio < r < 1.15 * ratio for r in ratios), ratios
 
 
 def test_fixed_steps_converge_at_order_four():
@@ -86,7 +122,7 @@ def test_fixed_steps_converge_at_order_four():
     end = {}
     for h in (4e-3, 2e-3, 5e-4):
         m, d = top()
-        end[h] = adaptive.run_adaptive(m, d, 1.0, h0=h, fixed=True).qvel[-1]
+        end[h] = adaptive.run_adaptive(m, d, 1.0, h0=h, fixed=True, method="rk43").qvel[-1]
     e1 = np.abs(end[4e-3] - end[5e-4]).max()
     e2 = np.abs(end[2e-3] - end[5e-4]).max()
     assert 14.0 < e1 / e2 < 18.0, (e1, e2)
@@ -94,7 +130,7 @@ def test_fixed_steps_converge_at_order_four():
 
 def test_fixed_steps_equal_mujoco_rk4_to_round_off():
     m, d = top()
-    ours = adaptive.run_adaptive(m, d, 0.1, h0=1e-3, fixed=True)
+    ours = adaptive.run_adaptive(m, d, 0.1, h0=1e-3, fixed=True, method="rk43")
     m, d = top()
     mujoco.mj_forward(m, d)
     for _ in range(100):
@@ -112,11 +148,12 @@ def symmetric_top_omega(t, i1, i3, w0):
                             np.full_like(t, w0[2])])
 
 
+@pytest.mark.parametrize("method", adaptive.METHODS)
 @pytest.mark.parametrize("tol", [1e-6, 1e-9])
-def test_closed_form_top_solved_to_tolerance(tol):
+def test_closed_form_top_solved_to_tolerance(tol, method):
     w0 = (2.0, -1.0, 7.0)
     m, d = top((2.0, 2.0, 3.0), w0)
-    run = adaptive.run_adaptive(m, d, 2.0, tol)
+    run = adaptive.run_adaptive(m, d, 2.0, tol, method=method)
     exact = symmetric_top_omega(run.time, 2.0, 3.0, w0)
     err = np.abs(run.qvel[:, 3:] - exact).max()
     # 2 s, ~28 turns of the body rates: the global error stays within a few tolerances of
@@ -126,12 +163,16 @@ def test_closed_form_top_solved_to_tolerance(tol):
     assert run.history.accepted > 5
 
 
-def test_steps_follow_the_fourth_root_of_the_tolerance():
+@pytest.mark.parametrize(("method", "low", "high"), [("rk43", 3.5, 4.6), ("dp54", 2.6, 3.5)])
+def test_steps_follow_the_tolerance_to_one_over_order_plus_one(method, low, high):
+    # 256x tighter: rk43 256^(1/4) = 4 times the steps (1/3 would give 6.3, 1/5 3.0);
+    # dp54 256^(1/5) = 3.03 (1/4 would give 4)
     m, d = top()
-    n1 = adaptive.run_adaptive(m, d, 2.0, 1e-6, h_max=1.0).history.accepted
+    n1 = adaptive.run_adaptive(m, d, 2.0, 1e-6, h_max=1.0, method=method).history.accepted
     m, d = top()
-    n2 = adaptive.run_adaptive(m, d, 2.0, 1e-6 / 256, h_max=1.0).history.accepted
-    assert 3.5 < n2 / n1 < 4.6, (n1, n2)  # 256^(1/4) = 4 (1/3 would give 6.3, 1/5 3.0)
+    n2 = adaptive.run_adaptive(m, d, 2.0, 1e-6 / 256, h_max=1.0,
+                               method=method).history.accepted
+    assert low < n2 / n1 < high, (n1, n2)
 
 
 def test_resample_is_exact_at_the_steps_and_fourth_order_between():

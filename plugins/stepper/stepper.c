@@ -1,39 +1,45 @@
-/* Error-controlled integration of an occupant model: classic RK4 with an embedded third-order
- * solution, step size chosen from the difference, rejected steps retried.
+/* Error-controlled integration of an occupant model: an embedded Runge-Kutta pair whose last
+ * stage is FSAL, the step chosen from the difference, rejected steps retried.
  *
- * The stages are MuJoCo's RK4 (mj_RungeKutta: A = [1/2; 0 1/2; 0 0 1], c = (0, 1/2, 1/2, 1),
- * b = (1/6, 1/3, 1/3, 1/6)), written here so that the step may change from one step to the
- * next: each stage sets qpos (mj_integratePos: quaternions stay on the sphere), qvel, act and
- * time in mjData and calls mj_forwardSkip(m, d, mjSTAGE_NONE, 1), so qacc and act_dot come
- * from MuJoCo with every plugin (vom.occupant's laws and Maxwell act states, vom.forcing's exact
- * forced motion at the stage time) as in mj_step. The accepted state is y1 = y0 + h sum b_i k_i
- * with act clamped to actrange where actlimited (as mj_advance does). Ball and free joint
- * orientations are integrated as MuJoCo 4's RK4 does (Runge-Kutta-Munthe-Kaas): q = q0 exp(rot)
- * with rot integrated in a vector space, so a stage's position rate is not its angular velocity
- * w but dexp^-1_{-rot} w = w + rot x w / 2 + c(|rot|) rot x (rot x w) (`rkmk`); fixed steps
- * then equal mj_step's to round-off (tests/test_adaptive.py).
- *
- * The embedded solution uses a fifth stage, k5 = f(t + h, y1) (FSAL: it is the next step's
- * first stage, so an accepted step costs 4 evaluations, as a fixed RK4 step does). With c5 = 1
- * and a5j = b_j, weights bh = (bh1..bh5) of order 3 must satisfy
+ * Two pairs (VomStepper.method). VOM_METHOD_RK43: MuJoCo's RK4 (mj_RungeKutta: A = [1/2; 0 1/2;
+ * 0 0 1], c = (0, 1/2, 1/2, 1), b = (1/6, 1/3, 1/3, 1/6)) with a fifth stage k5 = f(t + h, y1)
+ * (FSAL: the next step's first stage, so an accepted step costs 4 evaluations, as a fixed RK4
+ * step does). With c5 = 1 and a5j = b_j, weights bh of order 3 must satisfy
  *     sum bh = 1, sum bh c = 1/2, sum bh c^2 = 1/3, sum bh A c = 1/6;
  * with Ac = (0, 0, 1/4, 1/2, 1/2) these give bh2 = bh3 = 1/3, bh1 = 1/6, bh4 + bh5 = 1/6. bh5 = 0
  * is RK4 itself; bh = (1/6, 1/3, 1/3, 0, 1/6) is the third-order member (it meets sum bh c^3 =
  * 1/4 and sum bh c A c = 1/8 but not sum bh A c^2 = 1/12: 7/72), so the local error estimate is
  *     e = y1 - yh = (h / 6) (k4 - k5)            (O(h^4): k4 and k5 differ in the state only)
- * tests/test_adaptive.py checks these weights against the order conditions and the estimate's
- * h^4 scaling. The components of e: positions h/6 (rate_4 - rate_5) in the tangent space (m,
- * rad; rate_5 is qvel_5 mapped into the step's chart, as the stages' rates are), velocities
- * h/6 (qacc_4 - qacc_5), act states h/6 (act_dot_4 - act_dot_5).
+ * VOM_METHOD_DP54: Dormand and Prince's 5(4) (7 stages, FSAL: 6 evaluations a step), whose
+ * estimate also sees the time dependence of the forcing (RK4's nodes 0, 1/2, 1 cannot: its
+ * estimate cancels for y' = f(t)). tests/test_adaptive.py checks both tableaus against their
+ * order conditions and the estimates' h^(p+1) scaling.
  *
- * Error ratio: err = max_i |e_i| / (tol (1 + s_i)), s_i = 0 for positions (absolute: metres
- * and radians of an occupant are of order one), max(|y0_i|, |y1_i|) for velocities and act
- * states (relative above one: velocities of tens of rad/s, muscle forces of hundreds of N).
- * A step is accepted when err <= 1. Next step: h * min(grow, max(shrink, safety err^-1/4))
- * (the estimate is O(h^4)); after a rejection it does not grow. A non-finite estimate is a
- * rejection with the largest shrink. The step is capped at h_max and the last one ends at
- * t_end exactly; below h_min the run stops (VOM_STEP_TOO_SMALL / VOM_STEP_NONFINITE with the
- * time), so a stop entry or a contact onset is met with small steps, never skipped.
+ * Each stage sets qpos, qvel, act and time in mjData and calls mj_forwardSkip(m, d,
+ * mjSTAGE_NONE, 1), so qacc and act_dot come from MuJoCo with every plugin (vom.occupant's laws
+ * and Maxwell act states, vom.forcing's exact forced motion at the stage time) as in mj_step.
+ * The candidate's act is clamped to actrange where actlimited (as mj_advance does). Ball and free
+ * joint orientations are integrated as MuJoCo 4's RK4 does (Runge-Kutta-Munthe-Kaas): q = q0
+ * exp(rot) with rot integrated in a vector space, so a stage's position rate is not its angular
+ * velocity w but dexp^-1_{-rot} w = w + rot x w / 2 + c(|rot|) rot x (rot x w) (`rkmk`); fixed
+ * RK43 steps therefore equal mj_step's to round-off (tests/test_adaptive.py).
+ *
+ * Error ratio: the estimate e = h sum_i e_i k_i per component (positions: the tangent-space
+ * rates, m and rad; velocities; act states), each over tol (1 + s_i), s_i = 0 for positions
+ * (absolute: metres and radians of an occupant are of order one), max(|y0_i|, |y1_i|) for
+ * velocities and act states (relative above one: velocities of tens of rad/s, muscle forces of
+ * hundreds of N); the norm is their largest or their root mean square (VomStepper.norm). Forced
+ * coordinates (the model's vom.forcing instances, read from plugin_data: plugins/forcing/
+ * forcing.h) add their step's change of q and qdot against the prescription's change (cubic
+ * Hermite on the plugin's tables), since the estimate above cannot see how well a step follows
+ * a time-dependent prescription; after every accepted step they are put back on the
+ * prescription (`project`), so what the step left of their error cannot pile up over a run
+ * (check_prescription holds to ~1e-11 where it would drift to 1e-5).
+ * A step is accepted when the ratio is <= 1. Next step: h min(grow, max(shrink, safety
+ * err^-1/(p+1))) (p the estimate's order); after a rejection it does not grow. A non-finite
+ * estimate is a rejection with the largest shrink. The step is capped at h_max and the last one
+ * ends at t_end exactly; below h_min the run stops (VOM_STEP_TOO_SMALL / VOM_STEP_NONFINITE with
+ * the time), so a stop entry or a contact onset is met with small steps, never skipped.
  *
  * Rejected steps leave no trace: the start state (time, qpos, qvel, act, plugin_state) is kept
  * here and restored before each try; its derivative k1 is kept too. Everything else in mjData
@@ -339,10 +345,15 @@ static double try_step(const mjModel* m, mjData* d, Work* w, const Tableau* tb, 
   return err;
 }
 
-static double factor(const VomStepper* s, const Tableau* tb, double err) {
+/* The step factor from this try's error ratio err and the last accepted one's, prev (> 0):
+ * with s->pi, the PI controller of Hairer and Wanner's DOPRI5 (err^-(1/(p+1) - 0.75 beta)
+ * prev^beta, beta = 0.08 / (p + 1) x 2.5: it damps the step-size oscillation that rejects steps),
+ * else err^-1/(p+1); times the safety factor, within [shrink, grow]. */
+static double factor(const VomStepper* s, const Tableau* tb, double err, double prev) {
   if (!(err == err)) return s->shrink;
   if (err <= 0.0) return s->grow;
-  double f = s->safety * pow(err, -tb->exponent);
+  double beta = s->pi ? 0.2 * tb->exponent : 0.0;
+  double f = s->safety * pow(err, -(tb->exponent - 0.75 * beta)) * pow(prev, beta);
   return f < s->shrink ? s->shrink : (f > s->grow ? s->grow : f);
 }
 
@@ -354,6 +365,7 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
   s->rows = 0;
   s->rejected = 0;
   s->fail_time = d->time;
+  if (!(s->err_prev > 0.0)) s->err_prev = 1e-4;
   if (!(s->tol > 0.0) || !(s->h_min > 0.0) || !(s->h_max >= s->h_min) || !(s->h > 0.0) ||
       !(s->safety > 0.0 && s->safety <= 1.0) || !(s->grow > 1.0) ||
       !(s->shrink > 0.0 && s->shrink < 1.0) || s->capacity < 0 ||
@@ -399,7 +411,7 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
         continue;
       }
       hold = 1;
-      double hn = step * factor(s, tb, err);
+      double hn = step * factor(s, tb, err, 1.0);
       if (s->fixed || hn < s->h_min) {
         status = (err == err) ? VOM_STEP_TOO_SMALL : VOM_STEP_NONFINITE;
         s->fail_time = t;
@@ -443,8 +455,9 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
       break;
     }
     if (!s->fixed) {
-      double f = factor(s, tb, err);
+      double f = factor(s, tb, err, s->err_prev);
       if (hold && f > 1.0) f = 1.0;  /* no growth right after a rejection */
+      s->err_prev = fmax(err, 1e-4);
       /* a shortened last step does not shrink the proposal */
       double base = (last && step < h) ? h : step;
       h = fmin(base * f, s->h_max);

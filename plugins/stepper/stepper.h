@@ -45,7 +45,7 @@ typedef struct {
   int force_reject;     /* tests: reject this accepted-step number once (-1: never) */
   int norm;             /* 0: largest component ratio; 1: root mean square of the ratios */
   int method;           /* VOM_METHOD_* */
-  int pad_;
+  int pi;               /* 1: PI step control (Hairer's DOPRI5), 0: the error ratio alone */
   /* in and out */
   double h;             /* the step to try next (s); on return the step to try after */
   /* out */
@@ -56,6 +56,7 @@ typedef struct {
                          * 0..nv-1 positions, nv..2nv-1 velocities, then the act states */
   double fail_time;     /* the time of a failure (s) */
   double err_last;      /* the last error ratio (estimate / allowed) */
+  double err_prev;      /* in and out: the last accepted step's ratio (PI control; 0: start) */
 } VomStepper;
 
 /* Integrate from the state in d (time, qpos, qvel, act; plugin_state restored on every

@@ -18,6 +18,7 @@ from __future__ import annotations
 import ctypes
 import math
 import threading
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -26,8 +27,9 @@ import numpy as np
 from ..model.registration import library_path, load
 
 # Chosen with scripts/step_accuracy.py: every library scenario's head angles within 0.01 deg of
-# a fixed h = 0.025 ms run (README, "timestep = auto").
-DEFAULT_TOLERANCE = 1e-6
+# a fixed h = 0.025 ms run (README, "timestep = auto"; at 3e-7 `frontal`, the most sensitive,
+# was at 0.0096 deg, at 1e-7 at 0.002)
+DEFAULT_TOLERANCE = 1e-7
 # Allowed tolerances: below 1e-12 round-off in the estimate dominates (steps collapse to h_min);
 # above 1e-2 the estimate no longer describes the error (a stop entry can be stepped over).
 TOLERANCE_RANGE = (1e-12, 1e-2)
@@ -38,18 +40,24 @@ VMAX = 1e5          # runaway velocity (m/s, rad/s), as vom_mj.sim.simulate.inte
 CHUNK = 4096        # rows per call into C; the arrays grow by this many
 MAX_STEPS = 10_000_000  # accepted steps a run may record (as the scenarios' MAX_STEPS)
 # Knot spacing (s) at which vom_mj.model.plugin.add_forcing samples analytic prescriptions for
-# variable steps (the C forcing interpolates linearly between knots; measured in
-# tests/test_adaptive.py: check_prescription's 1e-6 holds with a margin)
-FORCING_SPACING = 2.5e-5
+# variable steps: the C forcing interpolates qacc linearly between knots, which steps that fall
+# between knots see. Measured with scripts/step_accuracy.py --spacing on nbdl-12g (measured
+# motion, the roughest prescription) at the default tolerance: 25 us took 6,200 steps (the
+# estimate fought the interpolation), 10 us 2,000, 5 us 1,700 at twice the table size;
+# check_prescription's deviation 7e-12, 1e-13, 9e-15 (the stepper puts forced coordinates back
+# on the prescription after each step; without that it drifted to 2.6e-5 at 25 us)
+FORCING_SPACING = 1e-5
 
 # The error ratio over the components: largest, or root mean square (the default: at equal
-# head-angle accuracy it took ~30% fewer steps than the largest on `side`, scripts/step_accuracy.py)
+# head-angle accuracy it took ~30% fewer steps than the largest on `side` with rk43)
 NORMS = ("max", "rms")
 DEFAULT_NORM = 1
 # The embedded pairs (stepper.h VOM_METHOD_*): RK4 with a third-order FSAL estimate, and
-# Dormand-Prince 5(4)
+# Dormand-Prince 5(4), the default: at 0.01 deg it needed about half the evaluations of rk43 on
+# `side` and a third on `frontal` (rk43 at 1e-8: 3,100 steps and still 0.02 deg off), and its
+# estimate sees the forcing's time dependence (rk43's cannot: stepper.c)
 METHODS = ("rk43", "dp54")
-DEFAULT_METHOD = "rk43"
+DEFAULT_METHOD = "dp54"
 DONE, FULL, TOO_SMALL, NONFINITE, RUNAWAY, BADARGS = range(6)
 
 
@@ -72,11 +80,12 @@ class _Stepper(ctypes.Structure):
                 ("shrink", ctypes.c_double), ("vmax", ctypes.c_double),
                 ("capacity", ctypes.c_int), ("fixed", ctypes.c_int),
                 ("force_reject", ctypes.c_int), ("norm", ctypes.c_int),
-                ("method", ctypes.c_int), ("pad_", ctypes.c_int),
+                ("method", ctypes.c_int), ("pi", ctypes.c_int),
                 ("h", ctypes.c_double),
                 ("rows", ctypes.c_int), ("rejected", ctypes.c_int),
                 ("status", ctypes.c_int), ("err_index", ctypes.c_int),
-                ("fail_time", ctypes.c_double), ("err_last", ctypes.c_double)]
+                ("fail_time", ctypes.c_double), ("err_last", ctypes.c_double),
+                ("err_prev", ctypes.c_double)]
 
 
 _LIB = None
@@ -142,7 +151,8 @@ class StepHistory:
 @dataclass
 class Steps:
     """Accepted steps, the start first: time (k,) s, qpos (k, nq), qvel and qacc (k, nv),
-    act and act_dot (k, na); history (k - 1 steps)."""
+    act and act_dot (k, na); history (k - 1 steps); c_seconds: wall time spent inside the C
+    stepper (s; the rest of run_adaptive is Python: arrays, chunks, concatenation)."""
 
     time: np.ndarray
     qpos: np.ndarray
@@ -151,13 +161,14 @@ class Steps:
     qacc: np.ndarray
     act_dot: np.ndarray
     history: StepHistory
+    c_seconds: float = 0.0
 
 
 def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
                  tolerance: float = DEFAULT_TOLERANCE, *, h0: float | None = None,
                  h_max: float = H_MAX, h_min: float = H_MIN, fixed: bool = False,
                  force_reject: int = -1, max_steps: int = MAX_STEPS, norm: str = NORMS[DEFAULT_NORM],
-                 method: str = DEFAULT_METHOD, progress=None) -> Steps:
+                 method: str = DEFAULT_METHOD, pi: bool = False, progress=None) -> Steps:
     """Integrate from the state in d to t_end (s) with error-controlled RK4 steps (fixed=True:
     steps of h0 with the same stages and no control). h0: the first step to try (default
     m.opt.timestep). force_reject: tests only, reject accepted step number k once (retried with
@@ -172,13 +183,14 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
     s = _Stepper(t_end=float(t_end), tol=float(tolerance), h_min=float(h_min),
                  h_max=float(h_max), safety=SAFETY, grow=GROW, shrink=SHRINK, vmax=VMAX,
                  capacity=0, fixed=int(bool(fixed)), force_reject=int(force_reject),
-                 norm=NORMS.index(norm), method=METHODS.index(method), h=h)
+                 norm=NORMS.index(norm), method=METHODS.index(method), pi=int(bool(pi)),
+                 h=h)
     mujoco.mj_forward(m, d)
     first = (np.array([d.time]), d.qpos[None].copy(), d.qvel[None].copy(), d.act[None].copy(),
              d.qacc[None].copy(), d.act_dot[None].copy())
     parts = [first]
     hs, rej = [], []
-    total = 0
+    total, c_seconds = 0, 0.0
     while True:
         cap = min(CHUNK if total < 8 * CHUNK else 4 * CHUNK, max_steps - total)
         if cap <= 0:
@@ -190,9 +202,11 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
         hist_h, hist_r = np.empty(cap), np.empty(cap, dtype=np.intc)
         s.capacity = cap
         t_start = float(d.time)
-        status = fn(m._address, d._address, ctypes.byref(s),
-                    *(a.ctypes.data_as(_P) for a in arrays), hist_h.ctypes.data_as(_P),
-                    hist_r.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+        pointers = [a.ctypes.data_as(_P) for a in arrays]
+        rows_h, rows_r = hist_h.ctypes.data_as(_P), hist_r.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+        clock = time.perf_counter()
+        status = fn(m._address, d._address, ctypes.byref(s), *pointers, rows_h, rows_r)
+        c_seconds += time.perf_counter() - clock
         k = s.rows
         parts.append(tuple(a[:k] for a in arrays))
         hs.append(hist_h[:k])
@@ -215,7 +229,7 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
         raise StepFailure(float(s.fail_time), cause)
     cols = [np.concatenate([p[i] for p in parts]) for i in range(6)]
     history = StepHistory(np.concatenate(hs), np.concatenate(rej).astype(int), float(tolerance))
-    return Steps(*cols, history=history)
+    return Steps(*cols, history=history, c_seconds=c_seconds)
 
 
 # ---------------------------------------------------------------------------------------------
