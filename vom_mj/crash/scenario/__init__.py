@@ -8,7 +8,12 @@ A scenario is a TOML file (the six exercises of thesis Chapter 10 ship in vom_mj
                                     their seated neutral frames) or a parameter file path
                                     (relative to the scenario file)
     duration = "150 ms"             > 0; a number means seconds; at most MAX_STEPS steps
-    timestep = "0.1 ms"             RK4 step; a number means seconds
+    timestep = "0.1 ms"             RK4 step; a number means seconds; "auto": error-controlled
+                                    steps (vom_mj.sim.adaptive, in C), the rows then resampled
+                                    onto a 0.1 ms grid for the reports; not in sweeps yet
+    tolerance = 1e-7                with timestep = "auto" only: the steps' relative error
+                                    tolerance, a number in [1e-12, 0.01] (default 1e-7: every
+                                    library scenario's head angles within 0.01 deg of h = 25 us)
     output_interval = "1 ms"        row spacing of timeseries.csv (peaks use every step): a
                                     whole number of steps, at least one, at most the duration
     camera = "front"                video view: side, front, oblique, top
