@@ -272,11 +272,13 @@ def time_split(repeats: int) -> dict[str, float]:
     auto = scenario_lib.prepare(auto_scn).sim
     start_of = {id(sim): start, id(auto): (auto.d.qpos.copy(), auto.d.qvel.copy(),
                                           auto.d.act.copy())}
-    out["stepper_fixed"], _ = stepper(sim, h0=h, fixed=True)
+    out["stepper_fixed"], _ = stepper(sim, h0=h, fixed=True, method="rk43")
     out["auto"], steps_auto = stepper(auto, tolerance=auto_scn.tolerance)
     out["accepted"] = steps_auto.history.accepted
     out["rejected"] = steps_auto.history.rejections
     out["tolerance"] = auto_scn.tolerance
+    out["evaluations"] = adaptive.EVALUATIONS[adaptive.DEFAULT_METHOD]
+    out["method"] = adaptive.DEFAULT_METHOD
 
     def simulation_run(sim_):
         def run():
@@ -308,11 +310,14 @@ def print_split(t: dict[str, float], repeats: int) -> None:
     print(f"   the same steps in the C stepper    {t['stepper_fixed'] * ms:7.1f} ms  "
           f"({per['stepper_fixed']:5.1f} us/step; {t['stepper_fixed'] / t['both']:.2f}x rollout)")
     tries = t["accepted"] + t["rejected"]
-    print(f"   error-controlled (timestep auto, tolerance {t['tolerance']:g}): {t['auto'] * ms:.1f} "
-          f"ms, {t['accepted']} accepted + {t['rejected']} rejected steps, "
-          f"{t['auto'] / tries * 1e6:.1f} us a try ({t['auto'] / tries / (t['stepper_fixed'] / steps):.2f}x "
-          f"a fixed step); {t['both'] / t['auto']:.2f}x faster than the fixed rollout   "
-          f"(target <= 10 ms: {'met' if t['auto'] <= 0.010 else 'missed'})")
+    evals = tries * t["evaluations"] + 1
+    fixed_eval = t["stepper_fixed"] / (4 * steps + 1)
+    print(f"   error-controlled (timestep auto: {t['method']}, tolerance {t['tolerance']:g}): "
+          f"{t['auto'] * ms:.1f} ms, {t['accepted']} accepted + {t['rejected']} rejected steps "
+          f"= {evals} evaluations against the fixed run's {4 * steps + 1}; "
+          f"{t['auto'] / evals * 1e6:.2f} us an evaluation ({t['auto'] / evals / fixed_eval:.2f}x "
+          f"a fixed step's: the step control's own cost); {t['both'] / t['auto']:.2f}x the speed "
+          f"of the fixed rollout   (target <= 10 ms: {'met' if t['auto'] <= 0.010 else 'missed'})")
     print(f"   Python: Simulation.run auto {t['python_auto'] * ms:.1f} ms ({(t['python_auto'] - t['auto']) * ms:.1f} "
           f"ms outside C), Simulation.run fixed (mj_step from Python, vom run's path) "
           f"{t['python_fixed'] * ms:.1f} ms ({t['python_fixed'] / t['both']:.1f}x the rollout)")

@@ -279,3 +279,15 @@ def test_tolerance_needs_auto_and_batch_runs_refuse_auto():
     with pytest.raises(scenario_lib.ScenarioError, match='timestep = "auto": sweeps and batch '
                                                          "runs cannot take"):
         scenario_lib.prepare(scn, simulation=False)
+
+
+def test_vom_run_takes_auto_end_to_end(tmp_path):
+    # the reports' uniform rows: the accepted steps resampled onto the 0.1 ms grid
+    scn = scenario_lib.load("side", ["duration=0.02", 'timestep="auto"', "comparison=false"])
+    result = scenario_lib.run(scn, tmp_path / "out", video=False, progress=False)
+    steps = result.summary["scenario"]["step_control"]
+    assert steps["timestep"] == "auto" and steps["tolerance"] == adaptive.DEFAULT_TOLERANCE
+    assert 0 < steps["accepted_steps"] < 200 and steps["h_max_s"] > 1e-4  # steps grew
+    rows = np.loadtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", skiprows=1)
+    assert np.allclose(np.diff(rows[:, 0]), scn.output_interval, rtol=0, atol=1e-12)
+    assert rows[-1, 0] == pytest.approx(0.02, abs=1e-15)

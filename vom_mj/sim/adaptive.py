@@ -58,6 +58,7 @@ DEFAULT_NORM = 1
 # estimate sees the forcing's time dependence (rk43's cannot: stepper.c)
 METHODS = ("rk43", "dp54")
 DEFAULT_METHOD = "dp54"
+EVALUATIONS = {"rk43": 4, "dp54": 6}  # mj_forwardSkip calls per try (FSAL)
 DONE, FULL, TOO_SMALL, NONFINITE, RUNAWAY, BADARGS = range(6)
 
 
