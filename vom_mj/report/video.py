@@ -140,14 +140,20 @@ def prepare_job(rec, job: Path, path: Path, progress: bool = True, fps: int = 30
     from ..sim import comparison as cmp
 
     element = rec.drive.element
-    xml = model_stage.to_xml(rec.sim.occ, root=element, root_joint="bowman", forces="reference")
+    track = f"element{element}"
+    if hasattr(rec.sim, "drawing_xml"):   # an occupant in a vehicle: its own tree, drawn whole
+        xml, track = rec.sim.drawing_xml(), "vehicle"
+        distance = max(distance, 2.4)       # the seated occupant and the interior in frame
+    else:
+        xml = model_stage.to_xml(rec.sim.occ, root=element, root_joint="bowman",
+                                 forces="reference")
     (job / "vom.xml").write_text(xml)
     time = rec.traj.time
     step = max(1, round(frame_dt / (time[1] - time[0])))
     idx = np.arange(0, len(time), step)
     # Only the states at frame times go to the renderer (positions: tens of doubles each).
     arrays = {"time": time[idx], "vom": np.ascontiguousarray(rec.traj.qpos[idx])}
-    panels = [{"xml": "vom.xml", "qpos": "vom", "track": f"element{element}", "label": "VOM"}]
+    panels = [{"xml": "vom.xml", "qpos": "vom", "track": track, "label": "VOM"}]
     if rec.ctraj is not None:
         spec = cmp.build_spec(rec.csim.p, rec.scenario.timestep)
         spec.compile()

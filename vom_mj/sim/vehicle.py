@@ -212,6 +212,14 @@ class VehicleSimulation(Simulation):
             return install_contacts(self.contacts, self.laws)
         return self.laws.install()
 
+    def drawing_xml(self) -> str:
+        """MJCF of this simulation's tree for drawing (the video): the reference-force form,
+        which needs no engine plugin; the same bodies, joints and qpos layout as self.m, the
+        interior surfaces and belts included."""
+        spec = self._spec("reference", None)
+        spec.compile()
+        return spec.to_xml()
+
     # -- outputs -------------------------------------------------------------------------------
     def belt_history(self, traj: Trajectory) -> dict[str, dict[str, np.ndarray]]:
         """Per belt: tension (N) and payout (m: webbing length minus its length at t = 0) at
