@@ -72,7 +72,10 @@ def measure(name: str, tolerance: float, repeats: int, norm: str, method: str,
     ftraj, t_fixed = timed_run(fixed.sim, scn.duration, repeats)
     ratio = round(scn.timestep / REFERENCE_STEP)
     h_fixed = head_angles(fixed.sim.m, ftraj.qpos)
-    _, auto = prepared(name, ["timestep=\"auto\"", f"tolerance={tolerance!r}"])
+    try:
+        _, auto = prepared(name, ["timestep=\"auto\"", f"tolerance={tolerance!r}"])
+    except scenario_lib.ScenarioError as exc:  # a kind whose own model takes fixed steps only
+        return {"scenario": name, "skipped": str(exc).split(": ", 2)[-1]}
     if getattr(auto.sim, "tolerance", None) is None:
         return {"scenario": name, "skipped": f"{type(auto.sim).__name__} takes fixed steps only"}
     atraj, t_auto = timed_run(auto.sim, scn.duration, repeats, norm=norm, method=method,
