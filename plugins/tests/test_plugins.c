@@ -12,7 +12,9 @@
  *                untouched copy.
  *   config       a bad config attribute of each plugin (non-numeric, wrong count, out of range,
  *                missing, bad base64; vom.occupant's optional neutral frames too) makes mj_loadXML return NULL with an error that names the
- *                attribute.
+ *                attribute; and (with config) a new config 'revision' written into the
+ *                model makes mj_resetData re-read both plugins' configs (bit-identical to a
+ *                fresh load), the same revision does not, a bad one is refused at reset.
  *
  * Usage: test_plugins LIBRARY MODEL.xml [determinism|fd|config|all]
  *   MODEL.xml: an occupant with active Maxwell muscles, the occupant's moment and quantity
@@ -383,6 +385,137 @@ static void test_config(const char* xml) {
   printf("ok config: %d invalid configs refused, each error naming its attribute\n", nbad);
 }
 
+
+/* ------------------------------------------------------------------------------------------ */
+/* (4) a changed config 'revision' makes a reset re-read the config (what a compile-once sweep
+ * does: rewrite m->plugin_attr in place, then mj_resetData the same mjData) */
+
+static char g_error[1024] = "";
+static void on_error(const char* msg) { snprintf(g_error, sizeof(g_error), "%s", msg); }
+
+/* overwrite config `key` of plugin instance `instance` in place with `value` padded with spaces
+ * to the slot's length (the value must fit) */
+static void overwrite(const mjModel* m, int instance, const char* key, const char* value) {
+  char* slot = (char*)mj_getPluginConfig(m, instance, key);
+  CHECK(slot != NULL, "no config '%s'", key);
+  size_t n = strlen(slot), k = strlen(value);
+  CHECK(k <= n, "config '%s': '%s' does not fit in %zu characters", key, value, n);
+  memcpy(slot, value, k);
+  memset(slot + k, ' ', n - k);
+}
+
+static int instance_of(const mjModel* m, const char* name) {
+  for (int i = 0; i < m->nplugin; i++) {
+    if (!strcmp(mjp_getPluginAtSlot(m->plugin[i])->name, name)) return i;
+  }
+  CHECK(0, "no %s instance", name);
+  return -1;
+}
+
+/* a new copy of value padded with spaces to at least `width` characters */
+static char* padded(const char* value, int width) {
+  size_t n = strlen(value) > (size_t)width ? strlen(value) : (size_t)width;
+  char* out = (char*)malloc(n + 1);
+  CHECK(out != NULL, "out of memory");
+  snprintf(out, n + 1, "%-*s", width, value);
+  return out;
+}
+
+static void test_revision(const char* xml) {
+  char error[1024];
+  mjModel* base = load_string(xml, error, sizeof(error));
+  CHECK(base != NULL, "%s", error);
+  int occ = instance_of(base, "vom.occupant");
+  double k[3];
+  CHECK(sscanf(mj_getPluginConfig(base, occ, "neck_k"), "%lf %lf %lf", k, k + 1, k + 2) == 3,
+        "neck_k");
+  mj_deleteModel(base);
+  char old_k[128], new_k[128];
+  snprintf(old_k, sizeof(old_k), "%.17g %.17g %.17g", k[0], k[1], k[2]);
+  snprintf(new_k, sizeof(new_k), "%.17g %.17g %.17g", 3 * k[0], 0.5 * k[1], k[2]);
+  char* pk_old = padded(old_k, 100);
+  char* pk_new = padded(new_k, 100);
+  char* r0 = padded("r0", 20);
+  char* r1 = padded("r1", 20);
+  /* A: the old neck stiffness, revision r0; B: the new one, revision r1 (a fresh load) */
+  char* a1 = with_config(xml, "vom.occupant", "neck_k", pk_old);
+  char* a2 = with_config(a1, "vom.occupant", "revision", r0);
+  char* xa = with_config(a2, "vom.forcing", "revision", r0);
+  char* b1 = with_config(xml, "vom.occupant", "neck_k", pk_new);
+  char* b2 = with_config(b1, "vom.occupant", "revision", r1);
+  char* xb = with_config(b2, "vom.forcing", "revision", r1);
+  mjModel* ma = load_string(xa, error, sizeof(error));
+  CHECK(ma != NULL, "%s", error);
+  mjModel* mb = load_string(xb, error, sizeof(error));
+  CHECK(mb != NULL, "%s", error);
+  int fa = instance_of(ma, "vom.forcing");
+  const int n = 30;
+
+  mjData* old_run = start(ma);
+  steps(ma, old_run, n);
+  mjData* fresh = start(mb);
+  steps(mb, fresh, n);
+  CHECK(memcmp(old_run->qpos, fresh->qpos, sizeof(mjtNum) * (size_t)ma->nq) ||
+        memcmp(old_run->act, fresh->act, sizeof(mjtNum) * (size_t)ma->na),
+        "the new neck stiffness changes nothing: the test cannot tell the configs apart");
+
+  /* the same config text, revision unchanged: a reset keeps the config read at init */
+  mjData* d = start(ma);
+  steps(ma, d, 7);
+  overwrite(ma, occ, "neck_k", new_k);
+  mj_resetDataKeyframe(ma, d, 0);
+  steps(ma, d, n);
+  check_same_data("new text, same revision: the old config", ma, d, old_run);
+
+  /* new revision (both plugins): the reset re-reads both configs; bit-identical to a fresh load */
+  overwrite(ma, occ, "revision", "r1");
+  overwrite(ma, fa, "revision", "r1");
+  mj_resetDataKeyframe(ma, d, 0);
+  steps(ma, d, n);
+  check_same_data("new text, new revision: the new config", ma, d, fresh);
+
+  /* a bad config with a new revision is refused naming the attribute; the instance keeps its
+   * config (restored text, a reset of the same revision as read: same run) */
+  mju_user_error = on_error;
+  static const struct { const char* plugin; const char* key; const char* value; } bad[] = {
+    {"vom.occupant", "neck_k", "1 2"},
+    {"vom.forcing", "knots", "x"},
+  };
+  for (int i = 0; i < 2; i++) {
+    int inst = instance_of(ma, bad[i].plugin);
+    char* keep = padded(mj_getPluginConfig(ma, inst, bad[i].key), 0);
+    char* keep_rev = padded(mj_getPluginConfig(ma, inst, "revision"), 0);
+    overwrite(ma, inst, bad[i].key, bad[i].value);
+    overwrite(ma, inst, "revision", "r2");
+    g_error[0] = '\0';
+    mj_resetData(ma, d);
+    char quoted[64];
+    snprintf(quoted, sizeof(quoted), "'%s'", bad[i].key);
+    CHECK(strstr(g_error, quoted) && strstr(g_error, bad[i].plugin), "%s %s = '%s' with a new "
+          "revision: expected an error naming %s, got '%s'", bad[i].plugin, bad[i].key,
+          bad[i].value, quoted, g_error);
+    printf("  refused at reset: %s\n", g_error);
+    overwrite(ma, inst, bad[i].key, keep);
+    overwrite(ma, inst, "revision", keep_rev);
+    free(keep);
+    free(keep_rev);
+  }
+  mju_user_error = NULL;
+  mj_resetDataKeyframe(ma, d, 0);
+  steps(ma, d, n);
+  check_same_data("after the refused configs", ma, d, fresh);
+
+  mj_deleteData(d);
+  mj_deleteData(fresh);
+  mj_deleteData(old_run);
+  mj_deleteModel(mb);
+  mj_deleteModel(ma);
+  free(a1); free(a2); free(xa); free(b1); free(b2); free(xb);
+  free(pk_old); free(pk_new); free(r0); free(r1);
+  printf("ok revision: a new config revision is read at reset (bit-identical to a fresh load), "
+         "the same one is not, a bad one is refused naming the attribute\n");
+}
+
 /* ------------------------------------------------------------------------------------------ */
 
 int main(int argc, char** argv) {
@@ -413,7 +546,10 @@ int main(int argc, char** argv) {
 
   if (all || !strcmp(which, "determinism")) test_determinism(m);
   if (all || !strcmp(which, "fd")) test_fd(m);
-  if (all || !strcmp(which, "config")) test_config(xml);
+  if (all || !strcmp(which, "config")) {
+    test_config(xml);
+    test_revision(xml);
+  }
 
   mj_deleteModel(m);
   free(xml);

@@ -116,12 +116,22 @@ def _blank(obj, fields):
 
 def forcing_config(forcing, joints: mujoco.MjModel, steps: int, timestep: float) -> dict:
     """vom.forcing's config for `steps` + 1 steps of h, as model.plugin.add_forcing writes it
-    (its default sampling: analytic prescriptions at the stage times k h/2)."""
+    (its default sampling: analytic prescriptions at the stage times k h/2), except that a
+    table whose q, qdot and qacc are each constant is one row: the plugin's interpolation
+    v_i + w (v_(i+1) - v_i) of a constant column is v_0 + 0.0 at every time, which is the row
+    (side impacts hold five of their six forced coordinates: the tables shrink sixfold)."""
     from ...model.plugin import forcing_config as config
 
     dofs = forcing.dofs(joints)
-    tables = forcing.native_tables((steps + 1) * timestep, timestep)
+    tables = [_one_row(t) for t in forcing.native_tables((steps + 1) * timestep, timestep)]
     return config(tables, [f.offset for f in dofs])
+
+
+def _one_row(table: tuple) -> tuple:
+    t, *cols = (np.asarray(c, dtype=float) for c in table)
+    if t.size < 2 or any(c.size != t.size or not np.all(c == c[0]) for c in cols):
+        return table
+    return (t[:1].copy(), *(c[:1] + 0.0 for c in cols))
 
 
 def _padded(cfg: dict[str, str], shapes: dict[str, int], revision: str) -> dict[str, str]:
