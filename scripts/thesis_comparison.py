@@ -4,9 +4,10 @@
 
     .venv/bin/python scripts/thesis_comparison.py [--doc docs/thesis-comparison.md] [--out DIR]
 
-It runs the six built-in scenarios (and a few surrogate-sensitivity and step-halving runs),
-measures the same quantities the thesis reports, from every integration step, and writes the
-tables with a note on each row: where the surrogate excitation (the thesis's HSRI 3-D inputs
+It runs the six built-in scenarios (and a few surrogate-sensitivity and step-halving runs) and
+the pulse-driven ones (frontal-pulse, side-pulse, oblique-pulse: the seated occupant in a
+vehicle, nothing of it forced), measures the same quantities the thesis reports, from every
+integration step, and writes the tables with a note on each row: where the surrogate excitation (the thesis's HSRI 3-D inputs
 survive only as figures) explains a difference, the note says so. With --out the six runs are
 also written in full (plots, CSV, summary) under DIR/<scenario>.
 """
@@ -42,6 +43,8 @@ class Run:
 
     def col(self, key: str) -> np.ndarray:
         cols = self.rec.ccols if key.startswith("cmp_") else self.rec.cols
+        if key.startswith("cmp_") and key not in cols:   # no comparison model (pulse-driven)
+            return np.full(self.t.size, np.nan)
         return np.asarray(cols[key])
 
     @property
@@ -124,7 +127,7 @@ def ms(t):
 # ---------------------------------------------------------------------------------------------
 # The document
 
-def section_frontal(r: Run, sens: list[Run]) -> list[str]:
+def rows_frontal(r: Run) -> list[tuple]:
     t = r.t
     ext = r.col("neck_extension_m") / IN
     early = t <= 0.0101
@@ -135,7 +138,6 @@ def section_frontal(r: Run, sens: list[Run]) -> list[str]:
     t_head = float(t[np.argmin(head)])
     vh20 = first_crossing(t, head, -20.0)
     ch20 = first_crossing(t, r.col("cmp_head_pitch_deg"), -20.0)
-    notes = r.rec.drive.notes
     rows = [
         ("neck compression within 10 ms", "0.28 in", (f"{-ext[early][k0]:.2f} in at "
          f"{t[early][k0] * 1e3:.1f} ms"), "n/a (no neck stretch)",
@@ -159,7 +161,12 @@ def section_frontal(r: Run, sens: list[Run]) -> list[str]:
          ("depends on the surrogate rebound; the head angle exceeds 90 deg here (Euler angles are "
          "reported continuously), far more than Bowman's run could have")),
     ]
-    out = _table(rows)
+    return rows
+
+
+def section_frontal(r: Run, sens: list[Run], pulse: Run | None = None) -> list[str]:
+    notes = r.rec.drive.notes
+    out = _table(rows_frontal(r), pulse and rows_frontal(pulse))
     out.append("")
     out.append(f"Torso pitch rate after the comparison model's hip-stop impact (the thesis's "
                f"method, its HSRI value is not printed): {notes['rate0_rad_s']:.2f} rad/s; "
@@ -181,10 +188,10 @@ def section_frontal(r: Run, sens: list[Run]) -> list[str]:
     return out
 
 
-def section_side(r: Run, sens: list[Run]) -> list[str]:
+def rows_side(r: Run) -> list[tuple]:
     nt = r.contacts("nt")
     first = nt[0] if nt else None
-    cmp_first = r.summ["comparison"]["stop_contacts"][:1]
+    cmp_first = r.summ["comparison"].get("stop_contacts", [])[:1]
     hits, total = extrema_at_contacts(r, "head_roll_deg")
     roll = r.col("head_roll_deg")
     rows = [
@@ -213,7 +220,11 @@ def section_side(r: Run, sens: list[Run]) -> list[str]:
          ("the surrogate holds torso yaw and pitch at 0 (HSRI's torso yawed and pitched between "
          "+20 and -35 deg), so head yaw and pitch cannot match")),
     ]
-    out = _table(rows)
+    return rows
+
+
+def section_side(r: Run, sens: list[Run], pulse: Run | None = None) -> list[str]:
+    out = _table(rows_side(r), pulse and rows_side(pulse))
     out += ["", "Sensitivity to the surrogate pulse length:", "",
             "| pulse | first N-T contact | N-T contacts | N-H contacts |", "|---|---|---|---|"]
     for s in [r] + sens:
@@ -228,7 +239,7 @@ def _rms(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)))
 
 
-def section_no_elastic(r: Run, base: Run) -> list[str]:
+def rows_no_elastic(r: Run, base: Run) -> list[tuple]:
     d = {ang: _rms(r.col(f"head_{ang}_deg"), base.col(f"head_{ang}_deg"))
          for ang in ("yaw", "pitch", "roll")}
     most = max(d, key=d.get)
@@ -245,10 +256,14 @@ def section_no_elastic(r: Run, base: Run) -> list[str]:
          "as the thesis" if not ht else "differs: without the elastic twist moment the head "
          "yaws freely under the surrogate; HSRI's torso yaw (absent here) changes this"),
     ]
-    return _table(rows)
+    return rows
 
 
-def section_muscle(tensed: Run, relaxed: Run) -> list[str]:
+def section_no_elastic(r: Run, base: Run, pulse: tuple | None = None) -> list[str]:
+    return _table(rows_no_elastic(r, base), pulse and rows_no_elastic(*pulse))
+
+
+def rows_muscle(tensed: Run, relaxed: Run) -> list[tuple]:
     def accs(run):
         return {ang: np.abs(run.col(f"head_{ang}_acc_rad_s2")).max() for ang in ("yaw", "pitch", "roll")}
 
@@ -301,10 +316,14 @@ def section_muscle(tensed: Run, relaxed: Run) -> list[str]:
         ("relaxed / tensed largest yaw, pitch, roll rate", "68%, 98%, 189%",
          ", ".join(f"{100 * vr[a] / vt[a]:.0f}%" for a in ("yaw", "pitch", "roll")), "-", ""),
     ]
-    return _table(rows)
+    return rows
 
 
-def section_oblique_pelvis(r: Run) -> list[str]:
+def section_muscle(tensed: Run, relaxed: Run, pulse: tuple | None = None) -> list[str]:
+    return _table(rows_muscle(tensed, relaxed), pulse and rows_muscle(*pulse))
+
+
+def rows_oblique_pelvis(r: Run) -> list[tuple]:
     twist = r.col("joint1_psi_deg") + r.col("joint2_psi_deg")
     k = int(np.argmax(np.abs(twist)))
     cmp_rel = r.col("cmp_head_rel_yaw_deg")
@@ -328,10 +347,14 @@ def section_oblique_pelvis(r: Run) -> list[str]:
          (f"R1 up to {r.col('joint1_R_deg').max():.0f} deg, R2 up to "
          f"{r.col('joint2_R_deg').max():.0f} deg"), "n/a", "reproduced"),
     ]
-    return _table(rows)
+    return rows
 
 
-def section_oblique_chest(r: Run) -> list[str]:
+def section_oblique_pelvis(r: Run, pulse: Run | None = None) -> list[str]:
+    return _table(rows_oblique_pelvis(r), pulse and rows_oblique_pelvis(pulse))
+
+
+def rows_oblique_chest(r: Run) -> list[tuple]:
     nh = r.contacts("nh")
     big = min(nh, key=lambda c: c["peak_moment_Nm"]) if nh else None
     rel_roll = r.col("head_rel_roll_deg")
@@ -368,14 +391,23 @@ def section_oblique_chest(r: Run) -> list[str]:
          "like HSRI's, sits on the yaw axis")),
     ]
     del cmp_rel
-    return _table(rows)
+    return rows
 
 
-def _table(rows) -> list[str]:
-    out = ["| thesis result | thesis | VOM (this project) | comparison model | note |",
-           "|---|---|---|---|---|"]
-    for row in rows:
-        out.append("| " + " | ".join(str(c).replace("|", "/") for c in row) + " |")
+def section_oblique_chest(r: Run, pulse: Run | None = None) -> list[str]:
+    return _table(rows_oblique_chest(r), pulse and rows_oblique_chest(pulse))
+
+
+def _table(rows, pulse_rows=None) -> list[str]:
+    """The markdown table of a section's rows (thesis result, thesis, VOM, comparison, note);
+    with pulse_rows (the same rows measured on the run driven by the pulse alone), its VOM
+    cells as a column beside VOM's."""
+    out = [("| thesis result | thesis | VOM (surrogate input) | VOM driven by the pulse alone "
+            "| comparison model | note |"), "|---|---|---|---|---|---|"]
+    for k, row in enumerate(rows):
+        cells = list(row)
+        cells.insert(3, pulse_rows[k][2] if pulse_rows else "-")
+        out.append("| " + " | ".join(str(c).replace("|", "/") for c in cells) + " |")
     return out
 
 
@@ -406,6 +438,31 @@ def accuracy(base: Run, half: Run) -> list[str]:
             "cannot reach the head, whose neck hangs from the forced chest.")]
 
 
+PULSE_NOTE = (
+    "The column *VOM driven by the pulse alone* measures the same quantities on runs in which "
+    "nothing of the occupant is forced: the seated n = 5 occupant (hip and knee at their seated "
+    "neutral frames) sits in the seat of `vehicle-sedan-driver` in a three-point belt, settled "
+    "under gravity, and only the vehicle moves, by the crash pulse (scenarios below; the pulse "
+    "shapes and the interior are stated estimates). §10.3 and §10.4 are `side-pulse` with the "
+    "neck changes of `side-no-elastic` and `side-muscle`; §10.5 and §10.6 are both "
+    "`oblique-pulse` (in a vehicle neither the pelvis nor the chest is forced). Gravity is on in "
+    "every pulse-driven run (the thesis's oblique runs had g = 0). These runs check the "
+    "surrogates: where the two VOM columns agree, the surrogate excitation did not decide the "
+    "row.")
+
+
+def neck_changes(name: str) -> list[str]:
+    """The --set items of a scenario's [parameters] neck changes (the §10.3 / §10.4 laws),
+    without its torso changes (the surrogate's element 1 length)."""
+    import json
+
+    out = []
+    for key, value in S.load(name).doc.get("parameters", {}).items():
+        if key.startswith("neck."):
+            out.append(f"{key}={json.dumps(value)}")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--doc", default=str(ROOT / "docs" / "thesis-comparison.md"))
@@ -418,6 +475,14 @@ def main() -> None:
                  "oblique-chest"):
         runs[name] = simulate(name, out=out)
         print(f"{name}: {runs[name].wall:.1f} s", file=sys.stderr)
+    # the same exercises driven by the vehicle's pulse alone (issue 12: seated occupant, seat,
+    # belts, interior; no torso surrogate); §10.3 and §10.4 with their neck changes
+    pulse = {name: simulate(name, out=out)
+             for name in ("frontal-pulse", "side-pulse", "oblique-pulse")}
+    for name, base in (("side-no-elastic", "side"), ("side-muscle", "side")):
+        pulse[name] = simulate("side-pulse", neck_changes(name))
+    for name, r in pulse.items():
+        print(f"{name} (pulse alone): {r.wall:.1f} s", file=sys.stderr)
     sens_frontal = [simulate("frontal", [f'excitation.peak_time="{p} ms"']) for p in (100, 140)]
     sens_side = [simulate("side", [f'excitation.pulse="{p} ms"']) for p in (60, 100)]
     half = simulate("side", ["timestep=0.05 ms"])
@@ -448,16 +513,25 @@ def main() -> None:
     for name, r in runs.items():
         lines.append(f"- **{name}** (§{r.rec.scenario.section}): "
                      + " ".join(r.rec.scenario.source.split()))
-    lines += ["", "## §10.1 Frontal impact", ""] + section_frontal(runs["frontal"], sens_frontal)
-    lines += ["", "## §10.2 Side impact", ""] + section_side(runs["side"], sens_side)
+    lines += ["", "## Driven by the pulse alone", "", PULSE_NOTE, ""]
+    for name, r in pulse.items():
+        if name in ("frontal-pulse", "side-pulse", "oblique-pulse"):
+            lines.append(f"- **{name}** (§{r.rec.scenario.section}): "
+                         + " ".join(r.rec.scenario.source.split()))
+    lines += ["", "## §10.1 Frontal impact", ""]
+    lines += section_frontal(runs["frontal"], sens_frontal, pulse["frontal-pulse"])
+    lines += ["", "## §10.2 Side impact", ""]
+    lines += section_side(runs["side"], sens_side, pulse["side-pulse"])
     lines += ["", "## §10.3 Side impact, zero elastic neck moments", ""]
-    lines += section_no_elastic(runs["side-no-elastic"], runs["side"])
+    lines += section_no_elastic(runs["side-no-elastic"], runs["side"],
+                                (pulse["side-no-elastic"], pulse["side-pulse"]))
     lines += ["", "## §10.4 Side impact with muscle tension (tensed: §10.4, relaxed: §10.3)", ""]
-    lines += section_muscle(runs["side-muscle"], runs["side-no-elastic"])
+    lines += section_muscle(runs["side-muscle"], runs["side-no-elastic"],
+                            (pulse["side-muscle"], pulse["side-no-elastic"]))
     lines += ["", "## §10.5 Oblique impact, pelvis forced", ""]
-    lines += section_oblique_pelvis(runs["oblique-pelvis"])
+    lines += section_oblique_pelvis(runs["oblique-pelvis"], pulse["oblique-pulse"])
     lines += ["", "## §10.6 Oblique impact, chest forced", ""]
-    lines += section_oblique_chest(runs["oblique-chest"])
+    lines += section_oblique_chest(runs["oblique-chest"], pulse["oblique-pulse"])
     lines += ["", "## Accuracy", ""] + accuracy(runs["side"], half)
     lines += ["", ("Forced coordinates follow their prescriptions to round-off (largest "
               "|q - q_prescribed| over all six runs: "
