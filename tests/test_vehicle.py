@@ -414,3 +414,13 @@ def test_vectorized_depths_equal_the_reference_law(nbdl):
     ref = np.array(ref)
     assert np.max(ref) > 1e-3 and np.count_nonzero(ref) > 10   # contacts were active
     assert np.max(np.abs(ref - depths[::5])) <= 1e-14
+
+
+def test_drawing_model_has_the_interior_and_the_same_layout(nbdl):
+    occ, v = nbdl
+    sim = vs.VehicleSimulation(occ, v, forcing=vs.vehicle_forcing(), forcing_horizon=0.01)
+    m = mujoco.MjModel.from_xml_string(sim.drawing_xml())   # no engine plugin needed
+    assert (m.nq, m.nv) == (sim.m.nq, sim.m.nv)
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in range(m.ngeom)}
+    assert {f"surface_{s.name}" for s in v.surfaces} <= names
+    assert m.ntendon == 1 + len(v.belts)   # the neck and the belts
