@@ -53,6 +53,7 @@ from vom_mj.crash.sweep.cases import _RUN_FLAGS
 from vom_mj.crash.sweep.engines import _capture_warnings
 
 DURATION = 0.2
+LOOSE_TOLERANCE = 1e-6
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "sweeps" / "side-200.toml"
 
 
@@ -207,9 +208,9 @@ def _example_case_costs(sweep, cases, adapter):
             "case": statistics.median(case_t), "nstep": setup.nstep}
 
 
-def _rollout_model(m: mujoco.MjModel, qpos, qvel, act, nstep: int, repeats: int) -> float:
-    """Median wall time (s) of rolling model m out for nstep steps from (qpos, qvel, act) at
-    t = 0 with mujoco.rollout on this thread (the sweep's run flags, timers off)."""
+def _rollout_runner(m: mujoco.MjModel, qpos, qvel, act, nstep: int):
+    """A callable rolling model m out for nstep steps from (qpos, qvel, act) at t = 0 with
+    mujoco.rollout on this thread (the sweep's run flags, timers off); returns its wall time."""
     m.opt.disableflags |= _RUN_FLAGS
     d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
@@ -217,18 +218,21 @@ def _rollout_model(m: mujoco.MjModel, qpos, qvel, act, nstep: int, repeats: int)
     mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     roller = mujoco.rollout.Rollout(nthread=0)
 
-    def run():
+    def run() -> float:
         with sw.engine_timers_off():
+            t0 = time.perf_counter()
             roller.rollout(m, d, state[None], nstep=nstep)
+            return time.perf_counter() - t0
 
-    run()
-    return median_time(run, repeats)[0]
+    return run
 
 
 def time_split(repeats: int) -> dict[str, float]:
     """Section 0: the time of one 200 ms side crash split by what runs (see the docstring).
     Every model is the side scenario's tree (root element 1 on x-y-z slides and yaw, pitch,
-    roll hinges, RK4 at the scenario's step) from the same start; times in s."""
+    roll hinges, RK4 at the scenario's step) from the same start. The variants run round-robin
+    (one repeat of each in turn), so a change of the machine's load falls on all of them;
+    medians, in s."""
     from vom_mj.model import mjcf as model_stage
     from vom_mj.model.plugin import add_forcing
     from vom_mj.sim import adaptive
@@ -237,7 +241,6 @@ def time_split(repeats: int) -> dict[str, float]:
     prep = scenario_lib.prepare(scn)
     sim, occ, h = prep.sim, scn.occupant, scn.timestep
     steps = round(DURATION / h)
-    start = (sim.d.qpos.copy(), sim.d.qvel.copy(), sim.d.act.copy())
     options = {"root": 1, "root_joint": "bowman", "timestep": h}
 
     def model(laws: bool, forcing: bool) -> mujoco.MjModel:
@@ -247,50 +250,59 @@ def time_split(repeats: int) -> dict[str, float]:
             add_forcing(spec, prep.forcing, (steps + 1) * h, timestep=h, model=sim.m)
         return spec.compile()
 
-    out = {"steps": steps, "h": h}
+    auto_scn = scenario_lib.load("side", [f"duration={DURATION}", "comparison=false",
+                                          "video=false", 'timestep="auto"'])
+    auto = scenario_lib.prepare(auto_scn).sim
+    starts = {id(s_): (s_.d.qpos.copy(), s_.d.qvel.copy(), s_.d.act.copy()) for s_ in (sim, auto)}
+    start = starts[id(sim)]
+    runners = {}
     for key, laws, forcing in (("floor", False, False), ("forcing", False, True),
                                ("laws", True, False), ("both", True, True)):
         m = model(laws, forcing)
         act = start[2] if m.na == sim.m.na else np.zeros(m.na)
-        out[key] = _rollout_model(m, start[0], start[1], act, steps, repeats)
+        runners[key] = _rollout_runner(m, start[0], start[1], act, steps)
+    last = {}
 
-    def stepper(sim_, **options_):
-        # like for like with rollout: the sweep's run flags, MuJoCo's timers off
-        sim_.m.opt.disableflags |= _RUN_FLAGS
+    def stepper(key, sim_, **options_):
+        sim_.m.opt.disableflags |= _RUN_FLAGS  # like for like with rollout
 
-        def run():
-            sim_.set_state(*start_of[id(sim_)], time=0.0)
+        def run() -> float:
+            sim_.set_state(*starts[id(sim_)], time=0.0)
             with sw.engine_timers_off():
-                return adaptive.run_adaptive(sim_.m, sim_.d, DURATION, **options_)
+                last[key] = adaptive.run_adaptive(sim_.m, sim_.d, DURATION, **options_)
+            return last[key].c_seconds
 
-        run()
-        runs = [run() for _ in range(repeats)]
-        return statistics.median(r.c_seconds for r in runs), runs[-1]
-
-    auto_scn = scenario_lib.load("side", [f"duration={DURATION}", "comparison=false",
-                                          "video=false", 'timestep="auto"'])
-    auto = scenario_lib.prepare(auto_scn).sim
-    start_of = {id(sim): start, id(auto): (auto.d.qpos.copy(), auto.d.qvel.copy(),
-                                          auto.d.act.copy())}
-    out["stepper_fixed"], _ = stepper(sim, h0=h, fixed=True, method="rk43")
-    out["auto"], steps_auto = stepper(auto, tolerance=auto_scn.tolerance)
-    out["accepted"] = steps_auto.history.accepted
-    out["rejected"] = steps_auto.history.rejections
-    out["tolerance"] = auto_scn.tolerance
-    out["evaluations"] = adaptive.EVALUATIONS[adaptive.DEFAULT_METHOD]
-    out["method"] = adaptive.DEFAULT_METHOD
+        return run
 
     def simulation_run(sim_):
-        def run():
-            sim_.set_state(*start_of[id(sim_)], time=0.0)
+        def run() -> float:
+            sim_.set_state(*starts[id(sim_)], time=0.0)
             with sw.engine_timers_off():
+                t0 = time.perf_counter()
                 sim_.run(DURATION)
+                return time.perf_counter() - t0
 
-        run()
-        return median_time(run, repeats)[0]
+        return run
 
-    out["python_auto"] = simulation_run(auto)
-    out["python_fixed"] = simulation_run(sim)
+    runners["stepper_fixed"] = stepper("stepper_fixed", sim, h0=h, fixed=True, method="rk43")
+    runners["auto"] = stepper("auto", auto, tolerance=auto_scn.tolerance)
+    # side alone is within 0.01 deg of h = 25 us at a looser tolerance (scripts/step_accuracy.py)
+    runners["auto_loose"] = stepper("auto_loose", auto, tolerance=LOOSE_TOLERANCE)
+    runners["python_auto"] = simulation_run(auto)
+    runners["python_fixed"] = simulation_run(sim)
+    times = {key: [] for key in runners}
+    for k in range(repeats + 1):  # the first round warms up
+        for key, run in runners.items():
+            elapsed = run()
+            if k:
+                times[key].append(elapsed)
+    out = {key: statistics.median(v) for key, v in times.items()}
+    out.update(loose_accepted=last["auto_loose"].history.accepted,
+               loose_rejected=last["auto_loose"].history.rejections)
+    out.update(steps=steps, h=h, accepted=last["auto"].history.accepted,
+               rejected=last["auto"].history.rejections, tolerance=auto_scn.tolerance,
+               evaluations=adaptive.EVALUATIONS[adaptive.DEFAULT_METHOD],
+               method=adaptive.DEFAULT_METHOD)
     return out
 
 
@@ -299,7 +311,7 @@ def print_split(t: dict[str, float], repeats: int) -> None:
     per = {k: t[k] / steps * 1e6 for k in ("floor", "forcing", "laws", "both", "stepper_fixed")}
     print(f"\n0. where the time goes: one {DURATION * 1e3:.0f} ms side crash, one thread, the "
           f"side tree (n = 3, root element 1 on slides and hinges), RK4 at h = {t['h'] * 1e3:g} "
-          f"ms ({steps} steps), mujoco.rollout unless said; medians of {repeats}:")
+          f"ms ({steps} steps), mujoco.rollout unless said; medians of {repeats}, round-robin:")
     print(f"   floor: bare MuJoCo, no plugin      {t['floor'] * ms:7.1f} ms  ({per['floor']:5.1f} us/step)")
     print(f"   + forcing alone (vom.forcing)      {t['forcing'] * ms:7.1f} ms  ({per['forcing']:5.1f} "
           f"us/step; forcing costs {(t['forcing'] - t['floor']) / steps * 1e6:.1f} us/step)")
@@ -318,6 +330,10 @@ def print_split(t: dict[str, float], repeats: int) -> None:
           f"{t['auto'] / evals * 1e6:.2f} us an evaluation ({t['auto'] / evals / fixed_eval:.2f}x "
           f"a fixed step's: the step control's own cost); {t['both'] / t['auto']:.2f}x the speed "
           f"of the fixed rollout   (target <= 10 ms: {'met' if t['auto'] <= 0.010 else 'missed'})")
+    print(f"   the same at tolerance {LOOSE_TOLERANCE:g} (side's head angles still within 0.01 deg "
+          f"of h = 25 us, not frontal's): {t['auto_loose'] * ms:.1f} ms, {t['loose_accepted']} + "
+          f"{t['loose_rejected']} steps, {t['both'] / t['auto_loose']:.2f}x the speed of the fixed "
+          f"rollout")
     print(f"   Python: Simulation.run auto {t['python_auto'] * ms:.1f} ms ({(t['python_auto'] - t['auto']) * ms:.1f} "
           f"ms outside C), Simulation.run fixed (mj_step from Python, vom run's path) "
           f"{t['python_fixed'] * ms:.1f} ms ({t['python_fixed'] / t['both']:.1f}x the rollout)")
