@@ -12,6 +12,14 @@ Keys of [excitation] (kind = "vehicle"):
         shape = "table":      t = [...] with time_unit, ax = [...], ay = [...] with unit
                               (e.g. "g", "m/s**2"); linear between knots
         shape = "none":       no translation (a yaw-only crash)
+        shape = "measured":   the sled's x acceleration recovered from a measured occupant
+                              point (`measured_pulse`): file (a built-in data name such as
+                              nbdl-8g-frontal-mean, or a CSV path relative to the scenario),
+                              time_offset (data time of the run's t = 0, default 0),
+                              smoothing (penalty of the displacement's smoothing spline,
+                              s**3, default 1e-8; "none": interpolating quintic), columns
+                              ({t, ax, x} = {column, unit}; default the NBDL T1 columns
+                              t_ms, t1_ax_g, t1_x_mm), axes (default "nbdl-lab")
     [excitation.yaw]      optional car yaw (thesis §10.5), with pulse shape "none":
         acceleration = "120 rad/s**2", until = "0.06 s", then = "-4.24 rad/s**2" (until the
         yaw rate is 0); centre = ["x ft", "y ft"], the yaw centre in the vehicle frame
@@ -29,6 +37,7 @@ import numpy as np
 
 from ...occupant import units as occ_units
 from ...occupant.vehicle import load_vehicle
+from ...sim import measured as measured_stage
 from ...sim import pulse as pulse_stage
 from ...sim.prescription import ForcingError, Function
 from .drive import Drive
@@ -36,6 +45,18 @@ from .responses import car_yaw
 from .values import ScenarioError, _number, _positive, _reject_unknown
 
 G = 9.80665
+# Built-in measured data (the same folder vom_mj.crash.scenario.excitations reads).
+DATA_DIR = Path(__file__).resolve().parents[2] / "validate" / "data"
+# The NBDL T1 columns: inertial x acceleration and x displacement relative to the sled.
+MEASURED_COLUMNS = {"t": {"column": "t_ms", "unit": "ms"},
+                    "ax": {"column": "t1_ax_g", "unit": "g"},
+                    "x": {"column": "t1_x_mm", "unit": "mm"}}
+# Default penalty of the smoothing spline of the relative displacement (s**3, scipy
+# make_smoothing_spline's lam with t in s and x in m). The NBDL means are stored in steps of
+# ~0.05 mm, which an interpolating spline turns into +-20 g of second derivative; lam = 1e-8
+# follows the samples to 0.03 mm (8 g; 12 g alike) and leaves a plateau smooth to ~0.3 g.
+# GCV is not offered: on these files it picks an almost straight line (35 mm off).
+MEASURED_SMOOTHING = 1e-8
 YAW_RAMP = 2e-3  # s: the car yaw's acceleration steps as linear ramps (see _yaw)
 
 
@@ -59,11 +80,14 @@ def _pair(where: str, value, unit: str) -> tuple[float, float]:
     return _number(f"{where}[0]", value[0], unit), _number(f"{where}[1]", value[1], unit)
 
 
-def _pulse(table, where: str, duration: float) -> dict:
-    """The vehicle's x and y prescriptions from [excitation.pulse]."""
+def _pulse(table, where: str, duration: float, timestep: float = 1e-4,
+           base: Path | None = None) -> dict:
+    """The vehicle's x and y prescriptions from [excitation.pulse] (base: the scenario file,
+    for a measured file's relative path)."""
     if not isinstance(table, dict):
         raise ScenarioError(f"{where} = {occ_units._show(table)}: a table with shape = "
-                            "'half-sine', 'trapezoid', 'table' or 'none' is required")
+                            "'half-sine', 'trapezoid', 'table', 'measured' or 'none' is "
+                            "required")
     shape = table.get("shape")
     try:
         if shape in ("half-sine", "trapezoid"):
@@ -116,12 +140,116 @@ def _pulse(table, where: str, duration: float) -> dict:
         if shape == "none":
             _reject_unknown(where, table, {"shape"})
             return {}
+        if shape == "measured":
+            return {"vehicle_x": measured_pulse(table, where, duration, timestep, base)}
     except occ_units.ParameterError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     except ForcingError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     raise ScenarioError(f"{where}.shape = {occ_units._show(shape)}: allowed values are "
-                        "half-sine, trapezoid, table, none")
+                        "half-sine, trapezoid, table, measured, none")
+
+
+def _measured_file(value, where: str, base: Path | None) -> Path:
+    """A built-in data name (a stem in DATA_DIR) or a CSV path relative to the scenario."""
+    if not isinstance(value, str) or not value.strip():
+        raise ScenarioError(f"{where}.file = {occ_units._show(value)}: a CSV file path or a "
+                            "built-in data name (like 'nbdl-8g-frontal-mean') is required")
+    if "/" not in value and "\\" not in value and not value.endswith(".csv"):
+        path = DATA_DIR / f"{value}.csv"
+        if path.is_file():
+            return path
+    path = Path(value)
+    if not path.is_absolute() and base is not None:
+        path = base.parent / path
+    if not path.is_file():
+        names = sorted(p.stem for p in DATA_DIR.glob("*.csv"))
+        raise ScenarioError(f"{where}.file = {value!r}: no such file ({path}); built-in data: "
+                            f"{', '.join(names)}")
+    return path
+
+
+def sled_acceleration(t, ax, x, smoothing=MEASURED_SMOOTHING) -> np.ndarray:
+    """The sled's acceleration (m/s^2, the file's x axis) at the samples t (s): the point's
+    inertial acceleration ax (m/s^2) minus the second derivative of its displacement relative
+    to the sled x (m). The second derivative is that of a cubic smoothing spline of x
+    (scipy make_smoothing_spline, penalty `smoothing` in s**3; continuous, piecewise linear),
+    or with smoothing None of the interpolating quintic spline (make_interp_spline, k = 5)."""
+    from scipy.interpolate import make_interp_spline, make_smoothing_spline
+
+    t, ax, x = (np.asarray(v, dtype=float) for v in (t, ax, x))
+    spline = (make_interp_spline(t, x, k=5) if smoothing is None
+              else make_smoothing_spline(t, x, lam=float(smoothing)))
+    return ax - spline.derivative(2)(t)
+
+
+def measured_pulse(table: dict, where: str, duration: float, timestep: float = 1e-4,
+                   base: Path | None = None) -> Function:
+    """shape = "measured": the vehicle's x prescription from a measured occupant point whose
+    inertial acceleration (ax) and displacement relative to the vehicle (x) are both recorded
+    (the NBDL sled tests: T1; the data README: the sled's own acceleration is t1_ax minus the
+    second derivative of t1_x). Read through vom_mj.sim.measured (columns, units, axes: the
+    file's x axis to Bowman's x by measured.AXES, lab x = Bowman x for nbdl-lab); the sled's
+    acceleration at every sample is `sled_acceleration` (ax minus the smoothed x''), then
+    linear between the samples from run time 0 (data time time_offset; earlier samples are
+    dropped, the vehicle starts at rest there) and integrated exactly twice
+    (vom_mj.sim.pulse.acceleration_table). The data must cover run time 0 .. duration +
+    timestep; ScenarioError names the file, the key and the allowed range."""
+    _reject_unknown(where, table, {"shape", "file", "time_offset", "smoothing", "columns",
+                                   "axes"})
+    path = _measured_file(table.get("file"), where, base)
+    offset = _number(f"{where}.time_offset", table.get("time_offset", 0.0), "s")
+    smoothing = table.get("smoothing", MEASURED_SMOOTHING)
+    if smoothing == "none":
+        smoothing = None
+    elif (isinstance(smoothing, bool) or not isinstance(smoothing, (int, float))
+          or not (math.isfinite(smoothing) and smoothing > 0)):
+        raise ScenarioError(f"{where}.smoothing = {occ_units._show(smoothing)}: allowed are "
+                            "\"none\" (interpolating quintic) or a penalty > 0 (s**3; default "
+                            f"{MEASURED_SMOOTHING:g})")
+    columns = table.get("columns", MEASURED_COLUMNS)
+    if not isinstance(columns, dict) or set(columns) != {"t", "ax", "x"}:
+        raise ScenarioError(f"{where}.columns = {occ_units._show(columns)}: a table of exactly "
+                            "t, ax and x, each {{ column = \"<name>\", unit = \"<unit>\" }}")
+    axes = table.get("axes", "nbdl-lab")
+    if not isinstance(axes, str) or axes not in measured_stage.AXES:
+        raise ScenarioError(f"{where}.axes = {occ_units._show(axes)}: allowed values are "
+                            f"{', '.join(measured_stage.AXES)}")
+    sign = measured_stage.AXES[axes][0]
+    try:
+        chans = [measured_stage.channel(k, v, f"{where}.columns") for k, v in columns.items()]
+        data = measured_stage.read_columns(path, chans, where)
+    except ForcingError as exc:
+        raise ScenarioError(str(exc)) from None
+    t_data = data["t"]
+    if np.any(np.diff(t_data) <= 0):
+        k = int(np.argmax(np.diff(t_data) <= 0))
+        raise ScenarioError(f"{path}: column {columns['t']['column']!r}: times must be strictly "
+                            f"increasing (rows {k + 2}, {k + 3})")
+    t = t_data - offset
+    need = duration + timestep
+    if t[0] > 1e-9 or t[-1] < need - 1e-9:
+        raise ScenarioError(
+            f"{where}.time_offset = {occ_units._show(table.get('time_offset', 0.0))}: {path} "
+            f"covers data time {t_data[0]:.6g} .. {t_data[-1]:.6g} s, the run needs 0 .. "
+            f"{need:.6g} s of run time: allowed time_offset is {t_data[0]:.6g} .. "
+            f"{t_data[-1] - need:.6g} s, or a shorter duration")
+    acc = sign * sled_acceleration(t_data, data["ax"], data["x"], smoothing)
+    keep = t >= timestep - 1e-12
+    knots = np.concatenate([[0.0], t[keep]])
+    values = np.concatenate([[np.interp(0.0, t, acc)], acc[keep]])
+    try:
+        pulse = pulse_stage.acceleration_table(knots, values, where=where)
+    except ForcingError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    inside = knots <= duration
+    peak = float(values[inside][np.argmax(np.abs(values[inside]))])
+    dv = float(pulse.qdot(duration))
+    lam = "none" if smoothing is None else f"{smoothing:g} s^3"
+    pulse.description = (f"measured sled pulse from {path.name} (ax - d2x/dt2, smoothing "
+                         f"{lam}; data time - {offset * 1e3:.4g} ms): peak {peak / G:.3g} g, "
+                         f"delta-v {dv:.4g} m/s by {duration * 1e3:.4g} ms")
+    return pulse
 
 
 def _yaw(table, where: str) -> dict:
@@ -204,7 +332,8 @@ def excite_vehicle(scn, table: dict, posture) -> Drive:
     settle = _number(f"{where}.settle", table.get("settle", "0.5 s"), "s")
     if settle < 0:
         raise ScenarioError(f"{where}.settle = {table['settle']!r}: allowed range is >= 0 s")
-    coords = _pulse(table.get("pulse", {"shape": "none"}), f"{where}.pulse", scn.duration)
+    coords = _pulse(table.get("pulse", {"shape": "none"}), f"{where}.pulse", scn.duration,
+                    scn.timestep, scn.path)
     if "yaw" in table:
         if coords:
             raise ScenarioError(f"{where}: a yaw with a translation pulse is not supported yet "
