@@ -40,12 +40,16 @@ cases run side by side; through the Python mjcb_control one at a time where the 
 it or on the reference path), and the built-in `free` (the default occupant released from a
 perturbed posture, no forcing).
 
-Speed: a case is its rollout (C, GIL released) plus ~10 ms of Python setup (scenario,
-excitation, initial state, one model compile with the forcing tables). The setup reuses what
-cases share (parsed files, pint conversions, occupants, initial postures, stop checks, the
-occupant's spec and a kinematic model, per process and bounded), and run_local keeps every
-thread busy across chunks, so on 2 cores the threads overlap one case's setup with another's
-rollout (scripts/bench.py).
+Speed: a case is its rollout (C, GIL released) plus its Python setup (scenario, excitation,
+initial state, the plugins' config and forcing tables). On the plugin path with native forcing
+a sweep compiles once (vom_mj.crash.sweep.compiled): each thread keeps one compiled model and
+MjData per structure (tree, masses, active muscles, forced coordinates, table sizes) and
+writes each case's config text into it, which the plugins re-read at mj_resetData; the tables
+equal those of a compile per case byte for byte. The setup reuses what cases share (parsed
+files, pint conversions, occupants, initial postures, stop checks, the occupant's spec and a
+kinematic model, per process and bounded), and run_local keeps every thread busy across
+chunks, so on 2 cores the threads overlap one case's setup with another's rollout
+(scripts/bench.py, scripts/bench_sweep.py).
 """
 from __future__ import annotations
 
