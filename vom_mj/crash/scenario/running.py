@@ -217,7 +217,9 @@ def run(scn: Scenario, out: Path | str, video: bool | None = None, progress: boo
     prep = prepare(scn)
     with outputs.staged_dir(target, disk, checked=target) as tmp:
         steps = round(scn.duration / scn.timestep)
-        echo(f"{scn.name}: simulating {scn.duration * 1e3:.4g} ms ({steps} steps"
+        how = (f"{steps} steps" if scn.tolerance is None else
+               f"error-controlled steps, tolerance {scn.tolerance:g}")
+        echo(f"{scn.name}: simulating {scn.duration * 1e3:.4g} ms ({how}"
              f"{', VOM and the comparison model' if prep.comparison is not None else ''})")
         traj, ctraj = simulate(prep, progress)
         # A forced coordinate that left its prescription is a failed run (exit 1), not a result.
