@@ -164,7 +164,7 @@ def test_quasi_static_press_recovers_loading_and_unloading(forces):
 # (2), (3): several pairs, rotated ellipsoids, both bodies moving
 
 
-def scene(damping=0.0, friction=0.0, hysteresis=True):
+def scene(damping=0.0, friction=0.0, hysteresis=True, ramp=0.0):
     """A free plate with two bounded planes, three free ellipsoid bodies; e1 carries a second
     ellipsoid against the world floor (z = 0)."""
     s1, s2 = (0.3, 4.0) if hysteresis else (0.0, 3.0)
@@ -173,13 +173,14 @@ def scene(damping=0.0, friction=0.0, hysteresis=True):
                     quat=(0.8, 0.1, 0.5, -0.3), center=(0.02, 0.0, -0.01), point=(0.0, 0.0, 0.05),
                     normal=(0.0, 0.1, 1.0), axis=(1.0, 0.0, 0.2), extent=(0.4, 0.3),
                     damping=damping, friction=friction, slip_velocity=0.01, set_fraction=s1,
-                    unload_exponent=s2),
+                    unload_exponent=s2, damping_ramp=ramp),
         ContactPair("p2", "e2", "plate", semi_axes=(0.05, 0.07, 0.1), stiffness=(5e4, 0.0, 0.0),
                     quat=(0.3, -0.6, 0.2, 0.7), point=(0.1, 0.2, -0.05), normal=(0.3, -1.0, -0.2),
                     axis=(0.0, 0.0, 1.0), damping=0.5 * damping, friction=0.5 * friction),
         ContactPair("p3", "e3", "world", semi_axes=(0.1, 0.1, 0.06), stiffness=(1e4, 1e6, 0.0),
                     quat=(0.5, 0.5, 0.5, 0.5), damping=damping, friction=friction,
-                    set_fraction=0.5 * s1, unload_exponent=2.0 if hysteresis else 3.0),
+                    set_fraction=0.5 * s1, unload_exponent=2.0 if hysteresis else 3.0,
+                    damping_ramp=0.5 * ramp),
         ContactPair("p4", "e1", "world", semi_axes=(0.03, 0.03, 0.03), stiffness=(2e4, 0.0, 1e8),
                     center=(-0.05, 0.04, 0.0), damping=damping, friction=friction),
     ]
@@ -261,8 +262,9 @@ def test_generalized_force_is_minus_the_potential_gradient():
     assert worst["reference"] < 1e-7 and worst["plugin"] < 1e-7, worst
 
 
-def test_plugin_matches_reference_at_random_states():
-    pairs = scene(damping=80.0, friction=0.6)
+@pytest.mark.parametrize("ramp", [0.0, 0.01])
+def test_plugin_matches_reference_at_random_states(ramp):
+    pairs = scene(damping=80.0, friction=0.6, ramp=ramp)
     m = scene_model(pairs)
     d = mujoco.MjData(m)
     ref = ContactLaws(m, pairs)
@@ -497,3 +499,16 @@ def test_occupant_and_contact_chained_on_both_paths():
     assert st.normal_force > 100.0 and np.linalg.norm(st.friction) > 10.0
     print(f"chained: qacc {rel(qa, qb):.3g}, act_dot {rel(ra, rb):.3g}")
     assert rel(qa, qb) < 1e-10 and rel(ra, rb) < 1e-10, (rel(qa, qb), rel(ra, rb))
+
+
+def test_damping_ramp_makes_the_force_continuous_at_first_touch():
+    """With a ramp the damper's share c (delta / ramp) delta_dot vanishes with the depth, so
+    F_n -> 0 at first touch whatever the closing speed; beyond the ramp it is c delta_dot."""
+    from vom_mj.laws.contact import normal_force
+
+    c, rate, ramp = 300.0, 2.0, 0.004
+    for delta in (1e-9, 1e-6, 1e-4):
+        assert normal_force(1e4 * delta, c, rate, delta, ramp) == pytest.approx(
+            1e4 * delta + c * rate * delta / ramp, rel=1e-12)
+    assert normal_force(0.5, c, rate, 0.01, ramp) == pytest.approx(0.5 + c * rate, rel=1e-12)
+    assert normal_force(0.0, c, rate, 1e-9, 0.0) == pytest.approx(c * rate, rel=1e-12)

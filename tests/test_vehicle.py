@@ -14,6 +14,7 @@ import pytest
 
 from vom_mj.laws.contact import ContactLaws
 from vom_mj.model import vehicle as vehicle_model
+from vom_mj.model.contact import largest_depths
 from vom_mj.model.plugin import add_forcing, forcing_outputs
 from vom_mj.occupant.parameters import default_occupant
 from vom_mj.occupant.units import ParameterError
@@ -62,6 +63,9 @@ def test_shipped_vehicle_reads_in_si():
     (lambda d: d["belt"][0].update(stiffness="0 lbf"), "belt[0].stiffness"),
     (lambda d: d["seat"].update(recline="95 deg"), "seat.recline"),
     (lambda d: d.update(colour="red"), "colour"),
+    (lambda d: d["surface"][0].update(permanent_set=1.0), "surface[0].permanent_set"),
+    (lambda d: d["surface"][0].update(stiffness=["1 lbf/in", "0 lbf/in**2", "1 lbf/in**3"],
+                                      unloading_exponent=2), "surface[0].unloading_exponent"),
 ])
 def test_bad_vehicle_file_is_refused_naming_the_key(change, key):
     doc = _base_doc()
@@ -246,8 +250,11 @@ def test_settled_occupant_forces_balance_its_weight(nbdl):
     assert vs.settle(occ, v, duration=0.5).reused
 
 
-def test_both_force_paths_agree_in_a_pulse(nbdl):
+@pytest.mark.parametrize("hysteresis", [False, True])
+def test_both_force_paths_agree_in_a_pulse(nbdl, hysteresis):
     occ, v = nbdl
+    if hysteresis:
+        v = _hysteretic_nbdl(occ)
     forcing = vs.vehicle_forcing({"vehicle_x": pulse.half_sine(-8 * MPH, 0.03)})
     trajs = []
     for path in ("plugin", "reference"):
@@ -258,7 +265,7 @@ def test_both_force_paths_agree_in_a_pulse(nbdl):
     assert np.max(np.abs(a.qvel - b.qvel)) <= 1e-6 * (1 + np.max(np.abs(a.qvel)))
 
 
-def _energy(sim: vs.VehicleSimulation, d) -> dict[str, float]:
+def _energy(sim: vs.VehicleSimulation, d, dmax=None) -> dict[str, float]:
     """Energies (J) of the occupant and its vehicle at the state in d: kinetic (all dofs),
     gravity potential, belt springs, contacts' stored energy, occupant laws' potential,
     dissipated (occupant laws and contacts, act states)."""
@@ -273,7 +280,7 @@ def _energy(sim: vs.VehicleSimulation, d) -> dict[str, float]:
     for t in vehicle_model.belt_ids(m, sim.vehicle).values():
         stretch = max(0.0, float(d.ten_length[t] - m.tendon_lengthspring[t, 1]))
         belts += 0.5 * float(m.tendon_stiffness[t]) * stretch**2
-    ev = ContactLaws(m, sim.pairs).evaluate(d)
+    ev = ContactLaws(m, sim.pairs).evaluate(d, dmax)
     contact = sum(st.energy for st in ev.pairs)
     laws = sum(sim.laws.evaluate(d).potential().values())
     diss = float(d.act[sim.laws.layout.act_dissipation])
@@ -283,10 +290,25 @@ def _energy(sim: vs.VehicleSimulation, d) -> dict[str, float]:
             "laws": laws, "dissipated": diss}
 
 
-def test_energy_balance_over_a_crash(nbdl):
+def _hysteretic_nbdl(occ):
+    from vom_mj.occupant.files import read_toml
+
+    where = load_vehicle("nbdl-sled").where
+    doc = read_toml(where)
+    doc["surface"][0]["permanent_set"] = 0.5   # the seat pan keeps half its largest depth
+    doc["surface"][1]["permanent_set"] = 0.3
+    return vehicle_from_dict(doc, where=where)
+
+
+@pytest.mark.parametrize("hysteresis", [False, True])
+def test_energy_balance_over_a_crash(nbdl, hysteresis):
     """Work of the vehicle's forcing = change of kinetic + potential + stored + dissipated
-    energy, over a 15 mph half-sine frontal pulse (plugin path)."""
+    energy, over a 15 mph half-sine frontal pulse (plugin path); with hysteresis at the seat,
+    the stored energy is that of the unloading curve from the largest depth reached (the
+    running maximum of the depth at the step ends, as the plugin keeps it)."""
     occ, v = nbdl
+    if hysteresis:
+        v = _hysteretic_nbdl(occ)
     forcing = vs.vehicle_forcing({"vehicle_x": pulse.half_sine(-15 * MPH, 0.08)})
     sim = vs.VehicleSimulation(occ, v, forcing=forcing, forcing_horizon=0.1)
     traj = sim.run(0.1)
@@ -294,12 +316,16 @@ def test_energy_balance_over_a_crash(nbdl):
     d = mujoco.MjData(m)
     outputs = forcing_outputs(m)
     _, vdof = vehicle_model.vehicle_dofs(m)
+    depths, _ = vs.contact_depths(m, sim.pairs, traj.qpos)
+    dmax = np.maximum.accumulate(depths, axis=0)
     power = np.empty(traj.time.size)
     totals = []
     for r in range(traj.time.size):
         d.qpos[:], d.qvel[:], d.act[:], d.time = (traj.qpos[r], traj.qvel[r], traj.act[r],
                                                   traj.time[r])
-        e = _energy(sim, d)
+        # the plugin's state at that step (the forces, hence the forcing's, depend on it)
+        largest_depths(m, d)[:] = dmax[r]
+        e = _energy(sim, d, dmax[r] if hysteresis else None)
         totals.append(sum(e.values()))
         power[r] = float(d.actuator_force[outputs] @ d.qvel[vdof:vdof + 6])
     # Simpson's rule on the recorded steps (uniform h; an even number of intervals)
@@ -307,8 +333,13 @@ def test_energy_balance_over_a_crash(nbdl):
     n = (traj.time.size - 1) // 2 * 2
     work = h / 3 * (power[0] + power[n] + 4 * power[1:n:2].sum() + 2 * power[2:n - 1:2].sum())
     change = totals[n] - totals[0]
-    assert abs(work) > 100.0  # the pulse does real work on the vehicle and the occupant
-    assert abs(change - work) <= 1e-4 * abs(work)
+    # measured against the work done on the occupant alone: the forcing also accelerates the
+    # vehicle's nominal mass, whose kinetic energy (1/2 M v^2, its own block of the mass
+    # matrix) would otherwise dwarf the occupant's terms
+    v_end = traj.qvel[n, vdof]
+    on_occupant = work - 0.5 * vehicle_model.VEHICLE_MASS * v_end**2
+    assert on_occupant > 500.0   # the belts and the seat do real work on the occupant
+    assert abs(change - work) <= 1e-4 * on_occupant
 
 
 def test_vehicle_scenario_runs_from_the_command_line(tmp_path):

@@ -31,6 +31,7 @@
  *   point (3) normal (3) axis (3) extent (2)         the plane in its body; extent 0: unbounded
  *   stiffness (3: k1 k2 k3) damping friction slip_velocity (1 each)
  *   set_fraction unload_exponent (1 each; set_fraction 0: no hysteresis)
+ *   damping_ramp (1 each, optional: 0 for all; the depth over which the damping grows from 0)
  * Every config error names the attribute (and the pair).
  *
  * Thread safety: per-simulation memory hangs off mjData (plugin_data, plugin_state).
@@ -59,7 +60,7 @@
 static const char* const kAttributes[] = {
   "names", "ellipsoid_body", "plane_body", "center", "quat", "semi_axes", "point", "normal",
   "axis", "extent", "stiffness", "damping", "friction", "slip_velocity", "set_fraction",
-  "unload_exponent",
+  "unload_exponent", "damping_ramp",
 };
 
 /* ------------------------------------------------------------------------------------------ */
@@ -152,12 +153,14 @@ static double norm3(const double* a) {
   } while (0)
 
 enum { C_CENTER, C_QUAT, C_AXES, C_POINT, C_NORMAL, C_AXIS, C_EXTENT, C_K, C_DAMPING,
-       C_FRICTION, C_V0, C_SET, C_EXPONENT, NCOL };
+       C_FRICTION, C_V0, C_SET, C_EXPONENT, C_RAMP, NCOL };
 static const char* const kColumn[NCOL] = {
   "center", "quat", "semi_axes", "point", "normal", "axis", "extent", "stiffness", "damping",
-  "friction", "slip_velocity", "set_fraction", "unload_exponent",
+  "friction", "slip_velocity", "set_fraction", "unload_exponent", "damping_ramp",
 };
-static const int kWidth[NCOL] = {3, 4, 3, 3, 3, 3, 2, 3, 1, 1, 1, 1, 1};
+static const int kWidth[NCOL] = {3, 4, 3, 3, 3, 3, 2, 3, 1, 1, 1, 1, 1, 1};
+/* columns that may be left out of the config (then 0 for every pair) */
+static const int kOptional[NCOL] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
 
 /* pair i's law and geometry from the config columns, validated as ContactPair validates */
 static int set_pair(Pair* p, const char* name, double* const* col, int i, char* err,
@@ -197,7 +200,10 @@ static int set_pair(Pair* p, const char* name, double* const* col, int i, char* 
   p->v0 = col[C_V0][i];
   p->s = col[C_SET][i];
   p->q = col[C_EXPONENT][i];
+  p->ramp = col[C_RAMP][i];
   if (!(p->c >= 0)) REFUSE("damping", "%g: must be >= 0 N s/m", p->c);
+  if (!(p->ramp >= 0)) REFUSE("damping_ramp", "%g: must be >= 0 m (0: full damping from "
+                              "first touch)", p->ramp);
   if (!(p->mu >= 0)) REFUSE("friction", "%g: mu must be >= 0", p->mu);
   if (!(p->v0 > 0)) REFUSE("slip_velocity", "%g: must be > 0 m/s", p->v0);
   if (!(p->s >= 0 && p->s < 1)) REFUSE("set_fraction", "%g: allowed range is [0, 1) (0: no "
@@ -238,7 +244,12 @@ static Contact* contact_new(const mjModel* m, int instance, char* err, size_t ne
     goto fail;
   }
   for (int j = 0; j < NCOL; j++) {
-    col[j] = per_pair(m, instance, kColumn[j], kWidth[j], np, err, nerr);
+    const char* given = mj_getPluginConfig(m, instance, kColumn[j]);
+    if (kOptional[j] && (!given || !given[0])) {
+      col[j] = (double*)calloc((size_t)(kWidth[j] * (np > 0 ? np : 1)), sizeof(double));
+    } else {
+      col[j] = per_pair(m, instance, kColumn[j], kWidth[j], np, err, nerr);
+    }
     if (!col[j]) goto fail;
   }
   const char* names = mj_getPluginConfig(m, instance, "names");
@@ -360,7 +371,7 @@ static mjtNum evaluate(const mjModel* m, mjData* d, int instance, Contact* c, mj
     double rate = -rn;
     for (int j = 0; j < 3; j++) slip[j] = rel[j] - rn * n[j];
     double el = contact_elastic_force(p->k, p->s, p->q, delta, dmax[i]);
-    double fn = contact_normal_force(el, p->c, rate);
+    double fn = contact_normal_force(el, p->c, rate, delta, p->ramp);
     contact_friction_force(p->mu, fn, slip, p->v0, ft);
     for (int j = 0; j < 3; j++) force[j] = fn * n[j] + ft[j];
     if (qfrc) {

@@ -24,6 +24,7 @@ typedef struct {
   double extent[2];          /* half extents along u, v (INFINITY: unbounded) */
   double k[3], c, mu, v0;    /* loading k1 k2 k3, damping, friction, slip velocity */
   double s, q;               /* set fraction (0: no hysteresis), unloading exponent */
+  double ramp;               /* damping ramp depth (0: full damping from first touch) */
   int sensor_adr;            /* sensordata address of its sensor, -1: none */
 } Pair;
 

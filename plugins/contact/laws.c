@@ -55,8 +55,9 @@ double contact_hysteresis_loss(const double k[3], double s, double q, double dma
          contact_unloading_energy(k, s, q, delta, delta);
 }
 
-double contact_normal_force(double elastic, double c, double rate) {
-  double f = elastic + c * rate;
+double contact_normal_force(double elastic, double c, double rate, double delta, double ramp) {
+  double scale = (ramp > 0.0 && delta < ramp) ? delta / ramp : 1.0;
+  double f = elastic + c * scale * rate;
   return f > 0.0 ? f : 0.0;
 }
 

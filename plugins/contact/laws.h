@@ -30,8 +30,9 @@ double contact_elastic_energy(const double k[3], double s, double q, double delt
  * (J; 0 unless s > 0 and delta > dmax) */
 double contact_hysteresis_loss(const double k[3], double s, double q, double dmax, double delta);
 
-/* F_n = max(0, F_el + c delta_dot) */
-double contact_normal_force(double elastic, double c, double rate);
+/* F_n = max(0, F_el + c min(1, delta / ramp) delta_dot) (ramp 0: full damping at once; a ramp
+ * makes the force continuous at first touch, so RK4 keeps its order through contact onsets) */
+double contact_normal_force(double elastic, double c, double rate, double delta, double ramp);
 
 /* F_t = -mu F_n v_t / sqrt(|v_t|^2 + v0^2) (on the ellipsoid) */
 void contact_friction_force(double mu, double fn, const double slip[3], double v0,

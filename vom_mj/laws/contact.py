@@ -27,7 +27,8 @@ Law (per pair): loading f(delta) = k1 delta + k2 delta^2 + k3 delta^3 with poten
 V = k1 delta^2/2 + k2 delta^3/3 + k3 delta^4/4; optional hysteresis (set fraction s in (0, 1),
 unloading exponent q >= the degree of f): from the largest depth reached dm, with dp = s dm,
 f_u(delta) = f(dm) ((delta - dp)/(dm - dp))^q on (dp, dm), 0 below dp. Normal force
-F_n = max(0, F_el + c delta_dot) while delta > dp; friction F_t = -mu F_n v_t / sqrt(|v_t|^2 + v0^2)
+F_n = max(0, F_el + c r delta_dot) while delta > dp, r = min(1, delta / ramp) (the
+damping ramp, 0: r = 1); friction F_t = -mu F_n v_t / sqrt(|v_t|^2 + v0^2)
 (regularized Coulomb). F = F_n n + F_t acts on the ellipsoid at x, -F on the plane body at x:
 Q = (J_E(x) - J_P(x))' F. With delta_dot as above, Q = -dV/dq exactly when c = mu = 0.
 
@@ -76,7 +77,8 @@ class ContactPair:
     (quat w x y z); point/normal/axis: the plane in its body (normal: outward, made unit; axis:
     the in-plane u direction, made orthogonal to the normal); extent: half extents along u and
     v = n x u (math.inf: unbounded). set_fraction s (0: no hysteresis) and unload_exponent q:
-    the unloading curve (module docstring)."""
+    the unloading curve (module docstring); damping_ramp (m): the depth over which the damping
+    grows from 0 (0: full damping at first touch)."""
 
     name: str
     ellipsoid_body: str
@@ -94,6 +96,7 @@ class ContactPair:
     slip_velocity: float = 1e-3
     set_fraction: float = 0.0
     unload_exponent: float = 3.0
+    damping_ramp: float = 0.0
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -105,7 +108,8 @@ class ContactPair:
         for key, n in (("semi_axes", 3), ("stiffness", 3), ("center", 3), ("quat", 4),
                        ("point", 3), ("normal", 3), ("axis", 3), ("extent", 2)):
             set_(self, key, _vector(f"{self.name}.{key}", getattr(self, key), n))
-        for key in ("damping", "friction", "slip_velocity", "set_fraction", "unload_exponent"):
+        for key in ("damping", "friction", "slip_velocity", "set_fraction", "unload_exponent",
+                    "damping_ramp"):
             set_(self, key, float(getattr(self, key)))
         where = f"contact pair {self.name}"
 
@@ -129,6 +133,8 @@ class ContactPair:
         need(all(e > 0 for e in self.extent) and not any(math.isnan(e) for e in self.extent),
              "extent", "each half extent must be > 0 m (math.inf: unbounded)")
         need(math.isfinite(self.damping) and self.damping >= 0, "damping", "must be >= 0 N s/m")
+        need(math.isfinite(self.damping_ramp) and self.damping_ramp >= 0, "damping_ramp",
+             "must be >= 0 m (0: full damping from first touch)")
         need(math.isfinite(self.friction) and self.friction >= 0, "friction", "mu must be >= 0")
         need(math.isfinite(self.slip_velocity) and self.slip_velocity > 0, "slip_velocity",
              "must be > 0 m/s")
@@ -226,9 +232,14 @@ def hysteresis_loss(k, s: float, q: float, dmax: float, delta: float) -> float:
     return elastic_energy(k, s, q, delta, dmax) - unloading_energy(k, s, q, delta, delta)
 
 
-def normal_force(elastic: float, c: float, rate: float) -> float:
-    """F_n = max(0, F_el + c delta_dot): the plane pushes, never pulls."""
-    return max(0.0, elastic + c * rate)
+def normal_force(elastic: float, c: float, rate: float, delta: float = 0.0,
+                 ramp: float = 0.0) -> float:
+    """F_n = max(0, F_el + c r delta_dot), r = min(1, delta / ramp) (1 when ramp = 0): the plane
+    pushes, never pulls. The ramp (m) makes the damping grow from zero at first touch, as
+    Bowman's stop damping does over its ramp, so the force is continuous at a contact's onset
+    (a force that jumps to c delta_dot at touch costs RK4 an O(h) error per impact)."""
+    scale = delta / ramp if 0.0 < ramp and delta < ramp else 1.0
+    return max(0.0, elastic + c * scale * rate)
 
 
 def friction_force(mu: float, fn: float, slip, v0: float) -> np.ndarray:
@@ -338,7 +349,7 @@ class ContactLaws:
             rate = -float(np.dot(rel, n))
             slip = rel - np.dot(rel, n) * n
             el = elastic_force(pair.stiffness, s, q, delta, dmax[i])
-            fn = normal_force(el, pair.damping, rate)
+            fn = normal_force(el, pair.damping, rate, delta, pair.damping_ramp)
             ft = friction_force(pair.friction, fn, slip, pair.slip_velocity)
             force = fn * n + ft
             qfrc += (self._jac[0] - self._jac[1]).T @ force

@@ -43,7 +43,8 @@ def contact_config(pairs) -> dict[str, str]:
     for key in ("center", "quat", "semi_axes", "point", "normal", "axis", "stiffness"):
         cfg[key] = _numbers(x for p in pairs for x in getattr(p, key))
     cfg["extent"] = _numbers(0.0 if math.isinf(e) else e for p in pairs for e in p.extent)
-    for key in ("damping", "friction", "slip_velocity", "set_fraction", "unload_exponent"):
+    for key in ("damping", "friction", "slip_velocity", "set_fraction", "unload_exponent",
+                "damping_ramp"):
         cfg[key] = _numbers(getattr(p, key) for p in pairs)
     return cfg
 

@@ -164,5 +164,7 @@ def contact_pairs(vehicle: Vehicle, occ) -> list:
                 plane_body="vehicle", semi_axes=ellipsoid_semi_axes(occ, body),
                 stiffness=s.k, point=tuple(_mj(s.point)), normal=tuple(_mj(s.normal)),
                 axis=tuple(_mj(s.axis)), extent=tuple(s.half_size), damping=s.c,
-                friction=s.friction, slip_velocity=s.slip_velocity))
+                friction=s.friction, slip_velocity=s.slip_velocity,
+                set_fraction=s.permanent_set, unload_exponent=s.unloading_exponent,
+                damping_ramp=s.damping_ramp))
     return out

@@ -19,9 +19,13 @@ the thesis. A file (TOML):
     axis = [ax, ay, az]               # first in-plane axis (made normal to `normal`)
     half_size = ["a in", "b in"]      # half extents along axis and normal x axis
     stiffness = ["k1 lbf/in", "k2 lbf/in**2", "k3 lbf/in**3"]   # F = k1 d + k2 d^2 + k3 d^3
-    damping = "c lbf*s/in"            # F += c d' (the sum never pulls)
+    damping = "c lbf*s/in"            # F += c r d' (the sum never pulls), r = min(1, d / ramp)
+    damping_ramp = "in"               # default 2 mm: damping grows from 0 at first touch
     friction = 0.5                    # Coulomb coefficient (number)
     slip_velocity = "m/s"             # friction's regularisation (default 0.1 m/s, see below)
+    permanent_set = 0.6               # optional hysteresis: unloading from the largest depth
+    unloading_exponent = 3            #   dm returns to the set s dm along f(dm) ((d - s dm) /
+                                      #   (dm - s dm))^q (q >= the loading law's degree)
     touches = ["pelvis", "thigh"]     # occupant bodies (element names or "head") it acts on
     [[belt]]                          # a webbing path through anchors and body points
     name = "lap"
@@ -47,7 +51,13 @@ from .units import ParameterError, _kind, _show, quantity
 VEHICLE_KEYS = {"name", "source", "seat", "surface", "belt"}
 SEAT_KEYS = {"pelvis", "recline"}
 SURFACE_KEYS = {"name", "point", "normal", "axis", "half_size", "stiffness", "damping",
-                "friction", "slip_velocity", "touches"}
+                "damping_ramp", "friction", "slip_velocity", "permanent_set",
+                "unloading_exponent", "touches"}
+# Default damping ramp (m): a damper that acts in full from the first touch makes the contact
+# force jump by c d' at every onset, which RK4 integrates at O(h); measured on a 15 mph pulse on
+# nbdl-sled, the energy balance closed to 5e-4 of the work on the occupant with no ramp (two
+# onsets, -0.33 J each) and to ~1e-5 with 2 mm.
+DAMPING_RAMP = 0.002
 # Default regularisation of the friction law, F_t = -mu F_n v / sqrt(v^2 + v0^2) (m/s): below
 # v0 friction acts as a damper of mu F_n / v0, which explicit RK4 at h = 0.1 ms follows only
 # while h mu F_n / (v0 m) stays well inside its stability limit (2.8): measured on nbdl-sled,
@@ -64,7 +74,8 @@ class Surface:
     side, unit in-plane axis, half extents (m) along axis and normal x axis, loading
     coefficients k (N/m, N/m^2, N/m^3), damping c (N s/m), friction coefficient, the
     occupant bodies it acts on (element names or "head") and the friction's slip velocity
-    (m/s, SLIP_VELOCITY)."""
+    (m/s, SLIP_VELOCITY); hysteresis: the permanent set as a fraction of the largest depth (0:
+    none, unloading along the loading law) and the unloading curve's exponent."""
 
     name: str
     point: np.ndarray
@@ -76,6 +87,9 @@ class Surface:
     friction: float
     touches: tuple[str, ...]
     slip_velocity: float = SLIP_VELOCITY
+    permanent_set: float = 0.0
+    unloading_exponent: float = 3.0
+    damping_ramp: float = DAMPING_RAMP
 
 
 @dataclass(frozen=True)
@@ -228,10 +242,40 @@ def _surface(name: str, table) -> Surface:
         normal=normal, axis=axis, half_size=half_size,
         k=_coefficients(f"{name}.stiffness", _required(name, t, "stiffness")),
         c=quantity(f"{name}.damping", t.get("damping", "0 N*s/m"), "N*s/m", "nonnegative"),
+        damping_ramp=quantity(f"{name}.damping_ramp", t.get("damping_ramp",
+                                                             f"{DAMPING_RAMP} m"), "m",
+                              "nonnegative"),
         friction=float(friction), touches=tuple(touches),
         slip_velocity=quantity(f"{name}.slip_velocity",
                                t.get("slip_velocity", f"{SLIP_VELOCITY} m/s"), "m/s",
-                               "positive"))
+                               "positive"),
+        **_hysteresis(name, t))
+
+
+def _hysteresis(name: str, t: dict) -> dict:
+    """permanent_set in [0, 1) and unloading_exponent >= the loading law's degree (numbers)."""
+    out = {}
+    for key, low in (("permanent_set", 0.0), ("unloading_exponent", 1.0)):
+        if key not in t:
+            continue
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ParameterError(f"{name}.{key} = {_show(v)}: a number is required",
+                                 key=f"{name}.{key}")
+        out[key] = float(v)
+    s = out.get("permanent_set", 0.0)
+    if not 0.0 <= s < 1.0:
+        raise ParameterError(f"{name}.permanent_set = {_show(t['permanent_set'])}: allowed "
+                             "range is [0, 1) (a fraction of the largest depth; 0: no "
+                             "hysteresis)", key=f"{name}.permanent_set")
+    k = t.get("stiffness")
+    degree = len(k) if isinstance(k, list) else 1
+    q = out.get("unloading_exponent", 3.0)
+    if q < degree:
+        raise ParameterError(f"{name}.unloading_exponent = {_show(q)}: allowed range is >= "
+                             f"{degree}, the degree of the loading law (else unloading would "
+                             "rise above loading)", key=f"{name}.unloading_exponent")
+    return out
 
 
 def _belt(name: str, table) -> Belt:

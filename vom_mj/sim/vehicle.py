@@ -185,7 +185,15 @@ class VehicleSimulation(Simulation):
         """As Simulation.run; then stops with SimulationDiverged naming the time, the pair and
         the depth if a contact went deeper than MAX_DEPTH_FRACTION of the ellipsoid's half
         thickness along the normal (the penalty law is a model of a shallow deflection)."""
-        traj = super().run(duration, progress)
+        if self.path == "reference" and any(p.set_fraction > 0 for p in self.pairs):
+            if not duration > 0:
+                raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
+            if self.tolerance is not None:
+                raise ValueError("error-controlled steps with contact hysteresis on the "
+                                 "reference path are not supported (use the plugin path)")
+            traj = self._run_advancing(duration, progress)
+        else:
+            traj = super().run(duration, progress)
         if self.pairs:
             check_depths(self.m, self.pairs, traj)
         return traj
@@ -208,9 +216,34 @@ class VehicleSimulation(Simulation):
 
     def _install_laws(self):
         if self.path == "reference" and self.pairs:
-            self.contacts = ContactLaws(self.m, self.pairs)
+            # one ContactLaws per model: it holds the largest depths (hysteresis) across runs
+            if self.contacts is None or self.contacts.m is not self.m:
+                self.contacts = ContactLaws(self.m, self.pairs)
             return install_contacts(self.contacts, self.laws)
         return self.laws.install()
+
+    def _run_advancing(self, duration: float, progress=None) -> Trajectory:
+        """The reference path with hysteresis: the recorded RK4 loop of simulate.integrate
+        with ContactLaws.advance after every step (the plugin's `advance` does it in C)."""
+        m, d = self.m, self.d
+        steps = round(duration / m.opt.timestep)
+        rows = steps + 1
+        t, qpos = np.empty(rows), np.empty((rows, m.nq))
+        qvel, act = np.empty((rows, m.nv)), np.empty((rows, m.na))
+        with self.installed():
+            mujoco.mj_forward(m, d)
+            t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
+            for k in range(1, rows):
+                mujoco.mj_step(m, d)
+                self.contacts.advance(d)
+                if not (np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
+                    raise SimulationDiverged(float(t[k - 1]), "non-finite state (vehicle)")
+                if np.max(np.abs(d.qvel)) > 1e5:
+                    raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5 (vehicle)")
+                t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
+                if progress is not None:
+                    progress(1)
+        return Trajectory(t, qpos, qvel, act)
 
     def drawing_xml(self) -> str:
         """MJCF of this simulation's tree for drawing (the video): the reference-force form,
