@@ -17,6 +17,7 @@ import click
 import numpy as np
 
 from . import nbdl
+from .sled_command import nbdl_sled_command
 
 _ESTIMATE_BYTES = 8 * 2**20
 
@@ -256,6 +257,9 @@ def summary_lines(summary: dict) -> list[str]:
 @click.group("validate")
 def validate_command() -> None:
     """Validate the model against measured people (ISO/TS 18571 ratings)."""
+
+
+validate_command.add_command(nbdl_sled_command)   # the sled-pulse-driven cases (issue 12)
 
 
 @validate_command.command("nbdl")
