@@ -387,6 +387,7 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
   evaluate(m, d, &w, t, w.q0, w.v0, w.a0, w.acc[0], w.ad[0]);
   double h = s->fixed ? s->h : fmin(s->h, s->h_max);
   int status = VOM_STEP_DONE, tries = 0, forced = 0, clean = 1, hold = 0;
+  double rej_err = 0.0, rej_h = 0.0;  /* this step's last rejected try */
   while (t < s->t_end) {
     if (s->rows >= s->capacity) {
       status = VOM_STEP_FULL;
@@ -410,8 +411,20 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
         forced = 1;  /* a forced rejection retries the same step: the run must not change */
         continue;
       }
-      hold = 1;
       double hn = step * factor(s, tb, err, 1.0);
+      if (hold && err == err && rej_err > err && rej_h > step) {
+        /* a second rejection of this step: the error fell more slowly than h^(p+1) (a stop
+         * entry or a kink in the forcing lies inside), so shrink by the order measured from
+         * the two tries, between 1 and p + 1 */
+        double p = log(rej_err / err) / log(rej_h / step);
+        double q = 1.0 / tb->exponent;
+        p = p < 1.0 ? 1.0 : (p > q ? q : p);
+        double f = s->safety * pow(err, -1.0 / p);
+        hn = step * (f < s->shrink ? s->shrink : (f > 1.0 ? 1.0 : f));
+      }
+      hold = 1;
+      rej_err = err;
+      rej_h = step;
       if (s->fixed || hn < s->h_min) {
         status = (err == err) ? VOM_STEP_TOO_SMALL : VOM_STEP_NONFINITE;
         s->fail_time = t;

@@ -27,9 +27,10 @@ import numpy as np
 from ..model.registration import library_path, load
 
 # Chosen with scripts/step_accuracy.py: every library scenario's head angles within 0.01 deg of
-# a fixed h = 0.025 ms run (README, "timestep = auto"; at 3e-7 `frontal`, the most sensitive,
-# was at 0.0096 deg, at 1e-7 at 0.002)
-DEFAULT_TOLERANCE = 1e-7
+# a fixed h = 0.025 ms run (README, "timestep = auto"). `frontal`, the most sensitive, sets it:
+# 0.0096 deg at 3e-7, 0.005-0.018 deg at 1e-7 (by small changes of the step control), 0.0058 at
+# 5e-8 and 0.0059 at 3e-8 (the 25 us run itself is 0.0037 deg from a 12.5 us one)
+DEFAULT_TOLERANCE = 5e-8
 # Allowed tolerances: below 1e-12 round-off in the estimate dominates (steps collapse to h_min);
 # above 1e-2 the estimate no longer describes the error (a stop entry can be stepped over).
 TOLERANCE_RANGE = (1e-12, 1e-2)

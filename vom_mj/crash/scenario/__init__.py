@@ -11,8 +11,8 @@ A scenario is a TOML file (the six exercises of thesis Chapter 10 ship in vom_mj
     timestep = "0.1 ms"             RK4 step; a number means seconds; "auto": error-controlled
                                     steps (vom_mj.sim.adaptive, in C), the rows then resampled
                                     onto a 0.1 ms grid for the reports; not in sweeps yet
-    tolerance = 1e-7                with timestep = "auto" only: the steps' relative error
-                                    tolerance, a number in [1e-12, 0.01] (default 1e-7: every
+    tolerance = 5e-8                with timestep = "auto" only: the steps' relative error
+                                    tolerance, a number in [1e-12, 0.01] (default 5e-8: every
                                     library scenario's head angles within 0.01 deg of h = 25 us)
     output_interval = "1 ms"        row spacing of timeseries.csv (peaks use every step): a
                                     whole number of steps, at least one, at most the duration
