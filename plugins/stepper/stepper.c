@@ -36,9 +36,11 @@
  * prescription (`project`), so what the step left of their error cannot pile up over a run
  * (check_prescription holds to ~1e-11 where it would drift to 1e-5).
  * A step is accepted when the ratio is <= 1. Next step: h min(grow, max(shrink, safety
- * err^-1/(p+1))) (p the estimate's order); after a rejection it does not grow. A non-finite
- * estimate is a rejection with the largest shrink. The step is capped at h_max and the last one
- * ends at t_end exactly; below h_min the run stops (VOM_STEP_TOO_SMALL / VOM_STEP_NONFINITE with
+ * err^-1/(p+1))) (p the estimate's order); after a rejection it does not grow, and a second
+ * rejection of the same step shrinks by the order measured from its two tries (at a stop entry
+ * the error falls like h^2, not h^(p+1), and the usual factor would be rejected again). A
+ * non-finite estimate is a rejection with the largest shrink. The step is capped at h_max and
+ * the last one ends at t_end exactly; below h_min the run stops (VOM_STEP_TOO_SMALL / VOM_STEP_NONFINITE with
  * the time), so a stop entry or a contact onset is met with small steps, never skipped.
  *
  * Rejected steps leave no trace: the start state (time, qpos, qvel, act, plugin_state) is kept
