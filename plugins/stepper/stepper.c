@@ -40,8 +40,9 @@
  * rejection of the same step shrinks by the order measured from its two tries (at a stop entry
  * the error falls like h^2, not h^(p+1), and the usual factor would be rejected again). A
  * non-finite estimate is a rejection with the largest shrink. The step is capped at h_max and
- * the last one ends at t_end exactly; below h_min the run stops (VOM_STEP_TOO_SMALL / VOM_STEP_NONFINITE with
- * the time), so a stop entry or a contact onset is met with small steps, never skipped.
+ * the last one ends at t_end exactly; below h_min the run stops (VOM_STEP_TOO_SMALL or
+ * VOM_STEP_NONFINITE, with the time), so a stop entry or a contact onset is met with small
+ * steps, never skipped.
  *
  * Rejected steps leave no trace: the start state (time, qpos, qvel, act, plugin_state) is kept
  * here and restored before each try; its derivative k1 is kept too. Everything else in mjData
