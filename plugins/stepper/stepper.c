@@ -254,7 +254,9 @@ static void clamp_act(const mjModel* m, mjtNum* act) {
     int adr = m->actuator_actadr[i], num = m->actuator_actnum[i];
     if (adr < 0 || !m->actuator_actlimited[i]) continue;
     const mjtNum* r = m->actuator_actrange + 2 * i;
-    for (int j = adr; j < adr + num; j++) act[j] = act[j] < r[0] ? r[0] : (act[j] > r[1] ? r[1] : act[j]);
+    for (int j = adr; j < adr + num; j++) {
+      act[j] = act[j] < r[0] ? r[0] : (act[j] > r[1] ? r[1] : act[j]);
+    }
   }
 }
 
