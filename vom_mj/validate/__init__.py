@@ -13,6 +13,11 @@ channels, the table of compared channels with the one axis conversion from Bowma
 laboratory's, the model's channels from a run, peaks, the targets), command.py (`vom validate
 nbdl`: runs both cases, writes ratings.csv/md, channels, plots and summary.json through
 vom_mj.report.outputs.staged_dir). scripts/validation_report.py writes docs/validation-nbdl.md.
+The restrained occupant against the same volunteers, driven by the sled pulse alone (issue 12):
+nbdl_sled.py (the T1 channels in the sled frame beside the head channels, their ratings and
+targets), sled_command.py (`vom validate nbdl-sled`), sled_fit.py (restraint values fitted on
+8 g by scipy's differential evolution, written to a vehicle file);
+scripts/validation_vehicle.py writes docs/validation-nbdl-sled.md.
 
 Takes: scenarios and their runs (crash), standard channels, CFC filters and injury criteria
 (report), the occupant files (occupant).
