@@ -291,3 +291,31 @@ def test_vom_run_takes_auto_end_to_end(tmp_path):
     rows = np.loadtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", skiprows=1)
     assert np.allclose(np.diff(rows[:, 0]), scn.output_interval, rtol=0, atol=1e-12)
     assert rows[-1, 0] == pytest.approx(0.02, abs=1e-15)
+
+
+@pytest.mark.parametrize("tol", [1e-6, 1e-8])
+def test_thesis_d2_twist_closed_form_solved_to_tolerance(tol):
+    # SPEC §8 / thesis D.2 (vom_mj.verify.appendix_d): three elements twisting on linear stops
+    # from +psi0, 0, -psi0, on the plugin path with error-controlled steps (no step cap, so the
+    # tolerance alone sets the steps). The error follows the tolerance: ~4.5 tol psi0 here.
+    from vom_mj.report.results import histories
+    from vom_mj.sim.state import Posture
+    from vom_mj.verify import appendix_d
+    from vom_mj.verify.setups import bare_occupant, rest_head, simulation
+
+    d2 = appendix_d.D2
+    occ = bare_occupant(inertia=(0.1, 0.1, d2["I"]))
+    for j in occ.joints:
+        j.stop_twist, j.ramp = 0.0, 0.0
+        j.stop_twist_k, j.stop_twist_c = [d2["k"], 0.0, 0.0], [d2["c"], 0.0, 0.0]
+    posture = Posture.upright(occ)
+    posture.euler[:3, 0] = [d2["psi0"], 0.0, -d2["psi0"]]
+    sim = simulation(occ, posture, "plugin", timestep=d2["h"], tolerance=tol)
+    rest_head(sim)
+    res = histories(sim, sim.run(d2["duration"], h_max=1.0))
+    psi1, dissipated = appendix_d.d2_closed_form(res["time"])
+    err = np.abs(res["euler"][:, 0, 0] - psi1).max() / d2["psi0"]
+    assert 0.5 * tol < err < 10 * tol, err
+    assert np.abs(res["euler"][:, 2, 0] + res["euler"][:, 0, 0]).max() < 1e-12
+    e_diss = np.abs(res["E_dissipated"] - dissipated).max() / (d2["k"] * d2["psi0"] ** 2)
+    assert e_diss < 10 * tol, e_diss
