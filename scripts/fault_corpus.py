@@ -11,7 +11,7 @@ a name too long), each run through the `vom` command in its own folder, judged o
     accepted  exit status 0: a malformed input was run as if it were fine
     unnamed   refused but the message does not name the key
 
-Usage: python scripts/fault_corpus.py [--kind scenario|occupant|sweep|set] [--show N]
+Usage: python scripts/fault_corpus.py [--kind scenario|occupant|sweep|set|vehicle|fault] [--show N]
 Prints a table and the first failures; exits 1 when any case is not clear.
 """
 
@@ -116,7 +116,7 @@ def judge_fault(name: str, out: str, key: str) -> tuple[str, str]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--kind", choices=["scenario", "occupant", "sweep", "set", "fault"])
+    ap.add_argument("--kind", choices=["scenario", "occupant", "sweep", "set", "vehicle", "fault"])
     ap.add_argument("--show", type=int, default=15)
     a = ap.parse_args()
     cases = [c for c in malformed.all_cases() if a.kind in (None, c.kind)]

@@ -128,7 +128,7 @@ def mutations(path, value) -> list[tuple[str, object]]:
 class Case:
     """One malformed input: the files to write, the command's arguments, the key to name."""
 
-    kind: str          # scenario, occupant, sweep, set
+    kind: str          # scenario, occupant, sweep, set, vehicle
     what: str
     key: str
     files: dict        # name -> text
@@ -208,6 +208,26 @@ def sweep_cases() -> list[Case]:
     return _file_cases("sweep", sweep_doc, lambda d: {"sw.toml": dump(d)}, ["sweep", "sw.toml"])
 
 
+def vehicle_doc() -> dict:
+    from vom_mj.occupant.vehicle import vehicle_file
+
+    return tomllib.loads(vehicle_file("sedan-driver").read_text())
+
+
+def vehicle_files(doc: dict) -> dict:
+    """A vehicle document's case files: it, and a short vehicle scenario that uses it."""
+    scn = {"name": "veh", "title": "t", "source": "malformed vehicle", "occupant": "seated",
+           "duration": "3 ms", "output_interval": "1 ms", "video": False,
+           "excitation": {"kind": "vehicle", "vehicle": "veh.toml", "settle": "0 s",
+                          "pulse": {"shape": "half-sine", "delta_v": ["-5 mph", "0 mph"],
+                                    "duration": "2 ms"}}}
+    return {"veh.toml": dump(doc), "scn.toml": dump(scn)}
+
+
+def vehicle_cases() -> list[Case]:
+    return _file_cases("vehicle", vehicle_doc, vehicle_files, ["run", "scn.toml"])
+
+
 def _set_text(value) -> str:
     return _value(value)
 
@@ -235,7 +255,8 @@ def set_cases() -> list[Case]:
 
 
 def all_cases() -> list[Case]:
-    return scenario_cases() + occupant_cases() + sweep_cases() + set_cases()
+    return (scenario_cases() + occupant_cases() + sweep_cases() + set_cases()
+            + vehicle_cases())
 
 
 VERDICTS = ("clear", "traceback", "left", "accepted", "unnamed")

@@ -78,7 +78,13 @@ def test_malformed_set_items(case):
     _check(case)
 
 
+@SETTINGS
+@given(_mutated("vehicle", malformed.vehicle_doc, malformed.vehicle_files, ["run", "scn.toml"]))
+def test_malformed_vehicle_files(case):
+    _check(case)
+
+
 def test_the_corpus_is_large_enough():
     cases = malformed.all_cases()
     assert len(cases) >= 300
-    assert {c.kind for c in cases} == {"scenario", "occupant", "sweep", "set"}
+    assert {c.kind for c in cases} == {"scenario", "occupant", "sweep", "set", "vehicle"}
