@@ -1,16 +1,20 @@
 """Error-controlled steps: the ctypes binding of the C stepper and its Python side.
 
 `run_adaptive` integrates a compiled model (its plugins loaded: vom.occupant, vom.forcing)
-from the state in its mjData with the embedded RK4(3) pair of plugins/stepper/stepper.c (each
-step chosen from an error estimate, rejected steps retried; the stages are MuJoCo's
-mj_forwardSkip and mj_integratePos), returning every accepted step (`Steps`: time, qpos, qvel,
+from the state in its mjData with an embedded pair of plugins/stepper/stepper.c (Dormand-Prince
+5(4) by default, or RK4 with a third-order FSAL estimate; each step chosen from an error
+estimate, rejected steps retried; the stages are MuJoCo's mj_forwardSkip and mj_integratePos;
+forced coordinates put back on their prescription after each step), returning every accepted
+step (`Steps`: time, qpos, qvel,
 act and their derivatives qacc, act_dot, the step history). `resample` puts such rows onto any
 times by cubic Hermite interpolation with the recorded derivatives (ball and free joint
 quaternions by a rotation vector relative to each interval's start), for reports that assume
 uniform rows. `check_tolerance` refuses tolerances outside TOLERANCE_RANGE, naming the key.
 
 Units: times and steps in s; the tolerance is dimensionless (stepper.c: each component's local
-error at most tol (1 + |value|) in SI; positions absolute).
+error at most tol (1 + |value|) in SI, positions absolute; by default the root mean square of
+these ratios is held to 1). The C function releases the GIL (ctypes), so Python threads may run
+several such integrations side by side, one MjData each.
 """
 
 from __future__ import annotations
