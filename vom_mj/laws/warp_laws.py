@@ -7,22 +7,19 @@ function by function, under the same names; quantities return (value, g) or (val
 tuples in place of kinematics.Quantity: g is the gradient w.r.t. w_a - w_b (rad/s -> rate),
 gs w.r.t. the neck slide velocity sdot (m/s -> rate).
 
-`occupant_laws` evaluates every law of one occupant per world (thread = world) from float64
-work arrays (laws/warp_params.py fills them from MuJoCo or MuJoCo Warp data):
+`occupant_laws` evaluates every law per world (thread = world) from float64 work arrays:
   axes[w, s]    Bowman axes (rows i, j, k, world components) of slot s: elements 1..n, head
   omega[w, s]   angular velocity of slot s (rad/s, world components)
   cdof[w, j]    rotation axis of dof j (world; zero for slides): MuJoCo's cdof, angular part
   mask[s, j]    1 where dof j moves slot s's body (the rotational Jacobian is mask * cdof)
   sq, sv [w]    neck vector s (m, e_1 components) and its rate (m/s)
   act[w, a]     act states: Maxwell forces (N m, or N for the neck length), then energy (J)
-and writes the generalized force qfrc[w, j] (N or N m) and the act rates rate[w, a] (the
-Maxwell force rates, N m/s or N/s, and the dissipated power, W, at the act addresses).
-Each law's moment M on a quantity with gradient g is a torque +M g on the upper body of its
-joint and -M g on the lower one (SPEC §4.1); Q = J_rot^T torque, plus M gs on the neck slides.
+and writes qfrc[w, j] (N or N m) and rate[w, a] (Maxwell force rates, N m/s or N/s, and the
+dissipated power, W, at their act addresses). A moment M on a quantity with gradient g is a
+torque +M g on the joint's upper body, -M g on the lower (SPEC §4.1): Q = J_rot^T torque + M gs.
 
-Per-world parameters arrive in the struct `Params` (struct of arrays, world first); blocks are
-the torso joints 1..n-1, then N-T, N-H and H-T. Floating literals in Warp kernels are float32,
-so every constant here is a float64 `wp.constant`.
+Per-world parameters: the struct `Params` (arrays, world first; blocks: torso joints 1..n-1,
+N-T, N-H, H-T). Warp's float literals are float32: every constant here is a float64 constant.
 """
 
 import math
@@ -30,8 +27,7 @@ import math
 try:
     import warp as wp
 except ImportError as exc:  # pragma: no cover - the gpu (or test) extra installs it
-    raise ImportError("the Warp path needs warp-lang and mujoco-warp: "
-                      "pip install -e '.[gpu]'") from exc
+    raise ImportError("the Warp path needs the gpu extra: pip install -e '.[gpu]'") from exc
 
 f64 = wp.float64
 ZERO = wp.constant(f64(0.0))
@@ -41,8 +37,7 @@ TWO = wp.constant(f64(2.0))
 THREE = wp.constant(f64(3.0))
 FOUR = wp.constant(f64(4.0))
 HALF_PI = wp.constant(f64(math.pi / 2.0))
-TINY = wp.constant(f64(1e-14))   # kinematics._TINY
-TINY2 = wp.constant(f64(1e-28))
+TINY, TINY2 = wp.constant(f64(1e-14)), wp.constant(f64(1e-28))  # kinematics._TINY, its square
 Z3 = wp.constant(wp.vec3d(0.0, 0.0, 0.0))
 
 
@@ -245,9 +240,7 @@ def head_twist(h: wp.mat33d, c1: wp.mat33d):
 @wp.func
 def _sgn(x: wp.float64):
     """math.copysign(1, x) for x != -0."""
-    if x < ZERO:
-        return -ONE
-    return ONE
+    return wp.where(x < ZERO, -ONE, ONE)
 
 
 @wp.func
