@@ -5,6 +5,7 @@ cases with known answers, the fitted vehicle file and `vom validate nbdl-sled`."
 from __future__ import annotations
 
 import tomllib
+from pathlib import Path
 from types import SimpleNamespace
 
 import mujoco
@@ -219,3 +220,62 @@ def test_validate_nbdl_sled_writes_its_outputs(tmp_path):
                                                 "lap", "pelvic strap"}
     for name in ("ratings.csv", "ratings.md", "summary.json", "8g-channels.csv"):
         assert (out / name).is_file()
+
+
+# -- the braced torso ------------------------------------------------------------------------------
+
+def test_the_scenarios_occupant_is_the_braced_nbdl_occupant_and_nothing_else_differs():
+    """The braced occupant file is the nbdl occupant merged into one file with elastic bending
+    laws added at both torso joints (sled_brace: a derived file cannot change its base's
+    joints); every other value is the nbdl occupant's, and the scenarios name it."""
+    import dataclasses
+
+    from vom_mj.occupant.parameters import load_occupant
+    from vom_mj.validate import sled_brace
+
+    braced, nbdl_occ = load_occupant(sled_brace.OCCUPANT), load_occupant(sled_brace.NBDL)
+    a, b = dataclasses.asdict(braced), dataclasses.asdict(nbdl_occ)
+    joints_a, joints_b = a.pop("joints"), b.pop("joints")
+    a.pop("source", None), b.pop("source", None)
+    assert a == b
+    assert len(joints_a) == len(joints_b) == 2
+    for ja, jb in zip(joints_a, joints_b):
+        assert ja["elastic_bending_k"][0] > 0.0 and ja["elastic_bending_c"][0] > 0.0
+        assert jb["elastic_bending_k"] == [0.0] * 3 and jb["elastic_bending_c"] == [0.0] * 3
+        assert ja["elastic_bending_k"][1:] == [0.0, 0.0]
+        for key in ("elastic_bending_k", "elastic_bending_c"):
+            ja.pop(key), jb.pop(key)
+        assert ja == jb
+    text = sled_brace.OCCUPANT.read_text(encoding="utf-8")
+    assert "12 g case was never used in the fit" in text
+    for case in nbdl_sled.CASES:
+        scn = S.load(nbdl_sled.CASES[case], ["duration=0.02"])
+        assert scn.occupant.joints[0].elastic_bending_k == braced.joints[0].elastic_bending_k
+        assert Path(S.load(nbdl_sled.CASES[case], ["duration=0.02"]).doc["excitation"][
+            "vehicle"]).name == "nbdl-sled-braced"
+    # the unbraced variant stays available
+    old = S.load("nbdl-8g-sled", ['occupant="nbdl"', 'excitation.vehicle="nbdl-sled-fitted"'])
+    assert old.occupant.joints[0].elastic_bending_k == [0.0] * 3
+
+
+def test_occupant_parameters_go_to_the_scenario_and_vehicle_values_to_the_file():
+    """sled_fit with occupant parameters: an occupant Parameter (key) becomes a --set item with
+    its unit, a vehicle one replaces its entry of the full vector by name."""
+    from vom_mj.validate import sled_brace
+
+    base = tomllib.loads(sled_fit.BASE.read_text(encoding="utf-8"))
+    own = sled_fit.start_values(base)
+    values = [2.0, 3.0, 0.01, 0.02, 5000.0, 0.5, -16.0, 0.3]
+    sets = sled_fit.occupant_sets(sled_brace.PARAMETERS, values)
+    assert sets == ['joint[1].elastic_bending_k=["2 ft*lbf/deg"]',
+                    'joint[2].elastic_bending_k=["3 ft*lbf/deg"]',
+                    'joint[1].elastic_bending_c=["0.01 ft*lbf*s/deg"]',
+                    'joint[2].elastic_bending_c=["0.02 ft*lbf*s/deg"]']
+    full = sled_fit.vehicle_values(sled_brace.PARAMETERS, values, own)
+    assert full == [5000.0, 0.5, -16.0, own[3], 0.3, own[5], own[6]]
+    scn = S.load("nbdl-8g-sled", [*sled_fit.UNBRACED, *sets])
+    assert scn.occupant.joints[1].elastic_bending_k[0] == pytest.approx(3.0 * 1.3558179 *
+                                                                        180 / np.pi, rel=1e-6)
+    for p in sled_brace.PARAMETERS:
+        if p.name.endswith("slack"):
+            assert (p.low, p.high) == (0.0, 1.0)     # a tight harness

@@ -12,6 +12,9 @@ sum over the T1 channels of (1 - R) + HEAD_WEIGHT x (1 - R of the head rotation)
 ISO/TS 18571 rating on nbdl.INTERVAL; a run that fails scores PENALTY. The search is scipy's
 differential evolution (seeded, the shipped values as one member of the first population, no
 polishing), its budget (popsize x parameters x (maxiter + 1) evaluations) fixed in `fit`.
+`fit` also varies occupant parameters (Parameter.key: the scenario's `--set` items, e.g.
+joint[1].elastic_bending_k) beside the vehicle values: vom_mj.validate.sled_brace fits the
+braced torso's elastic joints with the restraint that way.
 
 Run: python -m vom_mj.validate.sled_fit [--out FILE] (about 3 s an evaluation on one core).
 """
@@ -34,12 +37,17 @@ FITTED = DATA / "vehicle-nbdl-sled-fitted.toml"
 HEAD_WEIGHT = 0.5
 PENALTY = 10.0
 SHOULDER, LAP = (0, 1), (2, 3)     # belt indices in the vehicle file
+# The occupant this fit is for: the thesis's torso (no elastic law at its joints) with the
+# neck fitted to NBDL; the scenarios' own occupant is the braced one (sled_brace).
+UNBRACED = ('occupant="nbdl"',)
 
 
 @dataclass(frozen=True)
 class Parameter:
-    """A fitted value: name, unit, bounds and scale, where it goes in the vehicle file
-    (`put(doc, text)`) and why it is fitted."""
+    """A fitted value: name, unit, bounds and scale and why it is fitted. `key` empty: a value
+    of the vehicle file (one of PARAMETERS, by name); else an occupant parameter (a dotted key
+    of the occupant file, e.g. joint[1].elastic_bending_k) set through the scenario's `--set`
+    items as the one-entry list ["<value> <unit>"]."""
 
     name: str
     unit: str
@@ -47,6 +55,7 @@ class Parameter:
     high: float
     log: bool
     why: str
+    key: str = ""
 
     def to_x(self, v: float) -> float:
         return math.log(v) if self.log else v
@@ -147,16 +156,36 @@ def objective_terms(results) -> dict[str, float]:
     return out
 
 
-def evaluate(base: dict, values, folder: Path, case: str = "8g"):
-    """(objective, results) of one case run with the vehicle `base` at `values`; (PENALTY,
-    error text) when the run fails."""
+def occupant_sets(parameters, values) -> list[str]:
+    """The `--set` items of the occupant parameters among `parameters` (key non-empty) at
+    `values` (their units)."""
+    return [f"{p.key}=[{_value(f'{float(v):.6g} {p.unit}')}]"
+            for p, v in zip(parameters, values) if p.key]
+
+
+def vehicle_values(parameters, values, start) -> list[float]:
+    """The full PARAMETERS vector: `start` (the vehicle file's own values) with the vehicle
+    parameters among `parameters` (key empty, matched by name) set to `values`."""
+    out = list(start)
+    names = [p.name for p in PARAMETERS]
+    for p, v in zip(parameters, values):
+        if not p.key:
+            out[names.index(p.name)] = float(v)
+    return out
+
+
+def evaluate(base: dict, values, folder: Path, case: str = "8g", sets=()):
+    """(objective, results) of one case run with the vehicle `base` at `values` (the full
+    PARAMETERS vector) and the scenario `sets` (occupant parameters: occupant_sets);
+    (PENALTY, error text) when the run fails."""
     from ..crash.scenario import ScenarioError
     from ..sim.simulate import SimulationDiverged
 
     path = folder / "vehicle-fit.toml"
     path.write_text(toml_text(vehicle_doc(base, values)), encoding="utf-8")
     try:
-        res = nbdl_sled.case_results(case, [f"excitation.vehicle={_value(str(path))}"])
+        res = nbdl_sled.case_results(case, [f"excitation.vehicle={_value(str(path))}",
+                                            *sets])
     except (ScenarioError, ValueError, SimulationDiverged) as exc:
         return PENALTY, f"{case}: {exc}"
     value = sum(objective_terms(res).values())
@@ -164,38 +193,48 @@ def evaluate(base: dict, values, folder: Path, case: str = "8g"):
 
 
 def fit(base_path: Path = BASE, popsize: int = 3, maxiter: int = 8, seed: int = 1971,
-        echo=print) -> dict:
-    """Differential evolution over PARAMETERS on the 8 g case; the best values, the
-    objective at the start and at the end, the evaluation count and the wall time."""
+        echo=print, parameters=PARAMETERS, start=None, sets=UNBRACED) -> dict:
+    """Differential evolution over `parameters` (vehicle values and occupant parameters:
+    Parameter.key) on the 8 g case, the other vehicle values at the base file's; `start`:
+    the parameters' start values (default: the vehicle file's own, for vehicle parameters
+    only); `sets`: scenario items in every run. The best values, the objective at the start
+    and at the end, the evaluation count and the wall time."""
     from scipy.optimize import differential_evolution
 
     base = tomllib.loads(base_path.read_text(encoding="utf-8"))
-    start = start_values(base)
+    own = start_values(base)
+    if start is None:
+        names = [p.name for p in PARAMETERS]
+        start = [own[names.index(p.name)] for p in parameters]
     count = [0]
     t0 = time.time()
     with tempfile.TemporaryDirectory(prefix="vom-sled-fit-") as tmp:
         folder = Path(tmp)
 
         def f(x):
-            values = [p.from_x(v) for p, v in zip(PARAMETERS, x)]
-            value, _ = evaluate(base, values, folder)
+            values = [p.from_x(v) for p, v in zip(parameters, x)]
+            value, _ = evaluate(base, vehicle_values(parameters, values, own), folder,
+                                sets=[*sets, *occupant_sets(parameters, values)])
             count[0] += 1
             if count[0] % 10 == 0:
                 echo(f"  {count[0]} evaluations, {time.time() - t0:.0f} s: {value:.4f}")
             return value
 
-        x0 = [p.to_x(min(max(v, p.low), p.high)) for p, v in zip(PARAMETERS, start)]
+        # inside the bounds by a hair: scipy refuses an x0 on a bound after its rescaling
+        x0 = [min(max(p.to_x(min(max(v, p.low), p.high)), lo + 1e-9 * (hi - lo)),
+                  hi - 1e-9 * (hi - lo))
+              for p, v, (lo, hi) in zip(parameters, start, (q.bounds() for q in parameters))]
         start_value = f(x0)
-        res = differential_evolution(f, [p.bounds() for p in PARAMETERS], seed=seed,
+        res = differential_evolution(f, [p.bounds() for p in parameters], seed=seed,
                                      popsize=popsize, maxiter=maxiter, polish=False, x0=x0,
                                      tol=1e-3, init="latinhypercube")
-        best = [p.from_x(v) for p, v in zip(PARAMETERS, res.x)]
-    return {"values": best, "start": start, "start_objective": start_value,
+        best = [p.from_x(v) for p, v in zip(parameters, res.x)]
+    return {"values": best, "start": list(start), "start_objective": start_value,
             "objective": float(res.fun), "evaluations": count[0],
             "wall_s": time.time() - t0, "popsize": popsize, "maxiter": maxiter, "seed": seed}
 
 
-def _rating_lines(results) -> list[str]:
+def rating_lines(results) -> list[str]:
     return [f"  {r.channel.name:13s} R {r.rating.overall:.3f} (Z {r.rating.corridor:.2f} E_P "
             f"{r.rating.phase:.2f} E_M {r.rating.magnitude:.2f} E_S {r.rating.slope:.2f})  "
             f"peak {r.model_peak.value:.4g} vs {r.mean_peak.value:.4g} {r.channel.unit}"
@@ -230,7 +269,7 @@ def header(outcome: dict, before, after, predicted) -> str:
     for title, res in (("8g with the shipped values", before), ("8g fitted", after),
                        ("12g predicted (not fitted)", predicted)):
         if res:
-            lines += ["", f"{title}:"] + _rating_lines(res)
+            lines += ["", f"{title}:"] + rating_lines(res)
     return "\n".join(lines)
 
 
@@ -243,9 +282,9 @@ def main(argv=None) -> int:
     outcome = fit(popsize=args.popsize, maxiter=args.maxiter)
     base = tomllib.loads(BASE.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory(prefix="vom-sled-fit-") as tmp:
-        _, before = evaluate(base, outcome["start"], Path(tmp))
-        _, after = evaluate(base, outcome["values"], Path(tmp))
-        _, predicted = evaluate(base, outcome["values"], Path(tmp), case="12g")
+        _, before = evaluate(base, outcome["start"], Path(tmp), sets=UNBRACED)
+        _, after = evaluate(base, outcome["values"], Path(tmp), sets=UNBRACED)
+        _, predicted = evaluate(base, outcome["values"], Path(tmp), case="12g", sets=UNBRACED)
     doc = vehicle_doc(base, outcome["values"])
     doc["name"] = base["name"] + " (restraint fitted to NBDL 8 g)"
     text = toml_text(doc, header(outcome, *(r if isinstance(r, list) else None
