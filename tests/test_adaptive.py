@@ -319,3 +319,28 @@ def test_thesis_d2_twist_closed_form_solved_to_tolerance(tol):
     assert np.abs(res["euler"][:, 2, 0] + res["euler"][:, 0, 0]).max() < 1e-12
     e_diss = np.abs(res["E_dissipated"] - dissipated).max() / (d2["k"] * d2["psi0"] ** 2)
     assert e_diss < 10 * tol, e_diss
+
+
+def test_auto_peaks_come_from_every_accepted_step():
+    """Under timestep = "auto" the summary's peaks are taken over the accepted steps as well as
+    the resampled uniform rows: each equals the extreme of the union, and somewhere the
+    accepted steps hold a peak the grid alone would have missed."""
+    from vom_mj.crash import scenario as S
+    from vom_mj.report import record, tables
+
+    scn = S.load("frontal", ["timestep=auto", "duration=0.06", "comparison=false"])
+    prep = S.prepare(scn)
+    traj, _ = S.simulate(prep, progress=False)
+    rec = record.Record.of(prep, traj)
+    assert rec.steps is not None
+    cols = tables.vom_columns(rec)
+    peaks = tables.vom_summary(rec, cols)["peaks"]
+    scols = tables._step_columns(rec)
+    beyond = 0
+    for key, p in peaks.items():
+        if key not in scols:
+            continue
+        assert p["max"] == max(float(np.max(cols[key])), float(np.max(scols[key])))
+        assert p["min"] == min(float(np.min(cols[key])), float(np.min(scols[key])))
+        beyond += p["max"] > float(np.max(cols[key])) or p["min"] < float(np.min(cols[key]))
+    assert beyond > 0

@@ -196,11 +196,42 @@ def contacts(time, moment, heading=None, angle=None, sign_words=("-", "+")) -> l
     return out
 
 
+def _step_columns(rec: Record) -> dict[str, np.ndarray]:
+    """An error-controlled run's output columns at its accepted steps themselves (uneven
+    times; rates by np.gradient over them): the peaks are taken from these as well as from
+    the resampled uniform rows, so no peak between two grid rows is lost."""
+    from dataclasses import replace
+
+    from . import results
+    from .record import body_omega, head_kinematics
+
+    res = results.histories(rec.sim, rec.steps, every=1)
+    extra = head_kinematics(res["time"], continuous_euler(res["euler"][:, -1]),
+                            body_omega(rec.sim.m, rec.steps, rec.sim.laws.layout.head))
+    return vom_columns(replace(rec, traj=rec.steps, res=res, extra=extra))
+
+
+def _merged_peak(time, values, step_time, step_values) -> dict:
+    """_peak over the union of the uniform rows and the accepted steps."""
+    a, b = _peak(time, values), _peak(step_time, step_values)
+    out = dict(a)
+    if b["max"] > a["max"]:
+        out["max"], out["t_max_s"] = b["max"], b["t_max_s"]
+    if b["min"] < a["min"]:
+        out["min"], out["t_min_s"] = b["min"], b["t_min_s"]
+    return out
+
+
 def vom_summary(rec: Record, cols: dict) -> dict:
     res, time, occ = rec.res, rec.res["time"], rec.sim.occ
     out: dict = {}
     out["peaks"] = {k: _peak(time, v) for k, v in cols.items() if k != "t_s"
                     and not k.startswith("E_")}
+    if rec.steps is not None:   # timestep = "auto": also every accepted step
+        scols = _step_columns(rec)
+        for k in out["peaks"]:
+            if k in scols:
+                out["peaks"][k] = _merged_peak(time, cols[k], scols["t_s"], scols[k])
     stops = []
     for j in _joint_names(res):
         if f"{j}.M_stop" in res:
@@ -290,7 +321,8 @@ def _step_control(rec: Record) -> dict:
         return {"timestep": "fixed"}
     return {"timestep": "auto", **rec.steps.history.summary(),
             "rows": "the accepted steps resampled onto a uniform grid of timestep_s (cubic "
-                    "Hermite with the recorded derivatives); peaks and contacts from that grid"}
+                    "Hermite with the recorded derivatives); peaks from that grid and every "
+                    "accepted step, stop contacts from the grid"}
 
 
 def _plain(obj):
