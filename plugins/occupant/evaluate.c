@@ -36,11 +36,70 @@ static double muscle(const Occupant* o, const mjtNum* act, int slot, double xdot
   return force;
 }
 
-static void add_pair(mjtNum* qfrc, const mjtNum* ja, const mjtNum* jb, const double* tau, int nv) {
-  for (int v = 0; v < nv; v++) {
-    qfrc[v] += (ja[v] - jb[v]) * tau[0] + (ja[nv + v] - jb[nv + v]) * tau[1] +
-               (ja[2 * nv + v] - jb[2 * nv + v]) * tau[2];
+/* A body's angular velocity J_rot qvel from its chain (Occupant.chain, .lane), in
+ * mju_mulMatVec's order of additions over the dense row (mju_dot: four lanes by dof mod 4,
+ * combined as (0 + 2) + (1 + 3), then the tail of nv mod 4 in order), so it is the dense
+ * product's to the last bit: the zeros it skips add nothing. */
+static void body_omega(double* w, const mjtNum* cdof, const mjtNum* qvel, const int* dofs,
+                       const int* lane) {
+  double sum[5][3];
+  for (int l = 0; l < 5; l++) {
+    double x = 0.0, y = 0.0, z = 0.0;
+    for (int k = lane[l]; k < lane[l + 1]; k++) {
+      const mjtNum* c = cdof + 6 * dofs[k];
+      double q = qvel[dofs[k]];
+      if (l == 4 && k == lane[l]) {  /* the tail's sum starts at its first product */
+        x = c[0] * q;
+        y = c[1] * q;
+        z = c[2] * q;
+      } else {
+        x += c[0] * q;
+        y += c[1] * q;
+        z += c[2] * q;
+      }
+    }
+    sum[l][0] = x;
+    sum[l][1] = y;
+    sum[l][2] = z;
   }
+  for (int r = 0; r < 3; r++) {
+    double res = (sum[0][r] + sum[2][r]) + (sum[1][r] + sum[3][r]);
+    w[r] = lane[5] > lane[4] ? res + sum[4][r] : res;
+  }
+}
+
+/* qfrc += (J_a - J_b)' tau over the pair's dofs (Occupant.pair_dof): the same products and sums
+ * as the dense difference, whose other columns are exactly 0 */
+static void add_pair(mjtNum* qfrc, const mjtNum* cdof, const int* dofs, const int* sign, int nd,
+                     const double* tau) {
+  for (int k = 0; k < nd; k++) {
+    const mjtNum* c = cdof + 6 * dofs[k];
+    if (sign[k] > 0) {
+      qfrc[dofs[k]] += c[0] * tau[0] + c[1] * tau[1] + c[2] * tau[2];
+    } else {
+      qfrc[dofs[k]] += (-c[0]) * tau[0] + (-c[1]) * tau[1] + (-c[2]) * tau[2];
+    }
+  }
+}
+
+/* Whether the bending stop of block j must be evaluated at R (its atan2 arguments yx): not
+ * when it has no nonzero coefficient or R is surely inside the stop cone whatever Theta
+ * (laws.c inside_cone), and no sensor reports R and Theta; then the stop adds exactly nothing
+ * (bending_stop gives 0 moments) and neither R's atan2 nor Theta (a heading with its atan2, the
+ * cone's sin and cos) is computed. Otherwise R's value is set. */
+static int stop_needed(const Block* j, Quantity* r, const double yx[2], const mjtNum* report) {
+  if (!report && (!j->has_sb || inside_cone(j, yx[0], yx[1]))) return 0;
+  r->value = atan2(yx[0], yx[1]);
+  return 1;
+}
+
+/* The same for the twist stop at psi; psi's value is set where the twist stop or the elastic
+ * twist (elastic: whether that law is needed) needs it. */
+static int twist_stop_needed(const Block* j, Quantity* psi, const double yx[2], int elastic,
+                             const mjtNum* report) {
+  int stop = report || (j->has_st && !inside_twist(j, yx[0], yx[1]));
+  if (stop || elastic) psi->value = atan2(yx[0], yx[1]);
+  return stop;
 }
 
 static void add_q(double* tau, double* fs, const Quantity* q, double moment) {
@@ -62,13 +121,11 @@ static void fill(mjtNum* report, int block, const double* mom, int nmom, const d
 double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* qfrc,
                          mjtNum* rates, mjtNum* report) {
   int nv = m->nv, nb = o->nbody, nj = o->n - 1;
-  mj_markStack(d);
-  mjtNum* jac = mj_stackAllocNum(d, (size_t)(3 * nv * nb));
-  double(*axes)[3][3] = (double(*)[3][3])mj_stackAllocNum(d, (size_t)(9 * nb));
-  mjtNum* omega = mj_stackAllocNum(d, (size_t)(3 * nb));
+  size_t w = (size_t)(nv > 0 ? nv : 1);
+  double(*axes)[3][3] = (double(*)[3][3])o->axes;
+  double* omega = o->omega;
   for (int k = 0; k < nb; k++) {
-    mj_jacBody(m, d, NULL, jac + 3 * nv * k, o->body[k]);
-    mju_mulMatVec(omega + 3 * k, jac + 3 * nv * k, d->qvel, 3, nv);
+    body_omega(omega + 3 * k, d->cdof, d->qvel, o->chain + w * k, o->lane + 6 * k);
     bowman_axes(axes[k], d->xmat + 9 * o->body[k]);
   }
   const mjtNum* act = d->act;
@@ -86,32 +143,52 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     }
     double w_rel[3];
     for (int k = 0; k < 3; k++) w_rel[k] = omega[3 * i + k] - omega[3 * (i + 1) + k];
+    /* A law whose coefficients are all 0, or a stop surely not entered, adds exactly 0 (its
+     * moments are 0): it is skipped, and so are the quantities (and their atan2) that only it
+     * needs, unless the sensors report them. */
     Quantity r, th, psi, s;
-    bending(&r, a, b);
-    heading(&th, a, b, o->offset[i], o->length[i], o->offset[i + 1]);
-    twist(&psi, a, b);
-    elastic_bending(&s, a, b, o->w0 + 3 * i);
+    double yx[2], pyx[2];
+    bending_deferred(&r, yx, a, b);
+    int cone = stop_needed(j, &r, yx, report);
+    if (cone) heading(&th, a, b, o->offset[i], o->length[i], o->offset[i + 1]);
+    int elastic_twist = report || j->has_et;
+    twist_deferred(&psi, pyx, a, b);
+    int tstop = twist_stop_needed(j, &psi, pyx, elastic_twist, report);
+    int elastic = report || j->has_eb;
+    if (elastic) elastic_bending(&s, a, b, o->w0 + 3 * i);
     double rdot = rate(&r, w_rel, zero), psidot = rate(&psi, w_rel, zero);
-    double sdot = rate(&s, w_rel, zero);
-    double tau[3];
+    double sdot = elastic ? rate(&s, w_rel, zero) : 0.0;
+    double tau[3] = {0.0, 0.0, 0.0};
 
-    double ms, fp, md;
-    bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
-    for (int k = 0; k < 3; k++) tau[k] = ms * (r.g[k] - fp * th.g[k]) + md * r.g[k];
-    power += -md * rdot;
+    double ms = 0.0, fp = 0.0, md = 0.0;
+    if (cone) {
+      bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
+      for (int k = 0; k < 3; k++) tau[k] = ms * (r.g[k] - fp * th.g[k]) + md * r.g[k];
+      power += -md * rdot;
+    }
 
-    double ts, td;
-    twist_stop(psi.value, psidot, j, &ts, &td);
-    for (int k = 0; k < 3; k++) tau[k] = tau[k] + (ts + td) * psi.g[k];
-    power += -td * psidot;
+    double ts = 0.0, td = 0.0;
+    if (tstop) {
+      twist_stop(psi.value, psidot, j, &ts, &td);
+      for (int k = 0; k < 3; k++) tau[k] = tau[k] + (ts + td) * psi.g[k];
+      power += -td * psidot;
+    }
 
-    double es = spring(j->ebk, s.value), ed = damper(j->ebc, sdot);
-    for (int k = 0; k < 3; k++) tau[k] = tau[k] + (es + ed) * s.g[k];
-    power += -ed * sdot;
+    double es = 0.0, ed = 0.0;
+    if (elastic) {
+      es = spring(j->ebk, s.value);
+      ed = damper(j->ebc, sdot);
+      for (int k = 0; k < 3; k++) tau[k] = tau[k] + (es + ed) * s.g[k];
+      power += -ed * sdot;
+    }
 
-    double ws = spring(j->etk, psi.value - o->psi0[i]), wd = damper(j->etc, psidot);
-    for (int k = 0; k < 3; k++) tau[k] = tau[k] + (ws + wd) * psi.g[k];
-    power += -wd * psidot;
+    double ws = 0.0, wd = 0.0;
+    if (elastic_twist) {
+      ws = spring(j->etk, psi.value - o->psi0[i]);
+      wd = damper(j->etc, psidot);
+      for (int k = 0; k < 3; k++) tau[k] = tau[k] + (ws + wd) * psi.g[k];
+      power += -wd * psidot;
+    }
 
     double fb = muscle(o, act, 2 * i, rdot, rates, &power);
     double ft = muscle(o, act, 2 * i + 1, psidot, rates, &power);
@@ -124,7 +201,7 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
       fill(report, i, mom, 6, val, 4, rt, 3);
     }
 
-    if (qfrc) add_pair(qfrc, jac + 3 * nv * i, jac + 3 * nv * (i + 1), tau, nv);
+    if (qfrc) add_pair(qfrc, d->cdof, o->pair_dof + w * i, o->pair_sign + w * i, o->npair[i], tau);
   }
 
   /* neck: bodies a = head, b = chest */
@@ -142,18 +219,27 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
   {
     const Block* j = o->blk + nj;
     Quantity r, th, sn;
-    nt_bending(&r, s_vec);
-    nt_heading(&th, s_vec);
-    nt_elastic(&sn, s_vec, o->s0);
-    double rdot = rate(&r, w_rel, s_dot), sdot = rate(&sn, w_rel, s_dot);
-    double ms, fp, md;
-    bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
-    add_q(tau, fs, &r, ms + md);
-    add_q(tau, fs, &th, -ms * fp);
-    power += -md * rdot;
-    double es = spring(j->ebk, sn.value), ed = damper(j->ebc, sdot);
-    add_q(tau, fs, &sn, es + ed);
-    power += -ed * sdot;
+    double yx[2];
+    nt_bending_deferred(&r, yx, s_vec);
+    int cone = stop_needed(j, &r, yx, report);
+    if (cone) nt_heading(&th, s_vec);
+    int elastic = report || j->has_eb;
+    if (elastic) nt_elastic(&sn, s_vec, o->s0);
+    double rdot = rate(&r, w_rel, s_dot), sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
+    double ms = 0.0, fp = 0.0, md = 0.0;
+    if (cone) {
+      bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
+      add_q(tau, fs, &r, ms + md);
+      add_q(tau, fs, &th, -ms * fp);
+      power += -md * rdot;
+    }
+    double es = 0.0, ed = 0.0;
+    if (elastic) {
+      es = spring(j->ebk, sn.value);
+      ed = damper(j->ebc, sdot);
+      add_q(tau, fs, &sn, es + ed);
+      power += -ed * sdot;
+    }
     double f = muscle(o, act, slot, rdot, rates, &power);
     add_q(tau, fs, &r, f);
     if (report) {
@@ -168,18 +254,27 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
   {
     const Block* j = o->blk + nj + 1;
     Quantity r, th, sn;
-    nh_bending(&r, h, c1, s_vec);
-    nh_heading(&th, h, c1, s_vec);
-    nh_elastic(&sn, h, c1, s_vec, o->c0);
-    double rdot = rate(&r, w_rel, s_dot), sdot = rate(&sn, w_rel, s_dot);
-    double ms, fp, md;
-    bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
-    add_q(tau, fs, &r, ms + md);
-    add_q(tau, fs, &th, -ms * fp);
-    power += -md * rdot;
-    double es = spring(j->ebk, sn.value), ed = damper(j->ebc, sdot);
-    add_q(tau, fs, &sn, es + ed);
-    power += -ed * sdot;
+    double yx[2];
+    nh_bending_deferred(&r, yx, h, c1, s_vec);
+    int cone = stop_needed(j, &r, yx, report);
+    if (cone) nh_heading(&th, h, c1, s_vec);
+    int elastic = report || j->has_eb;
+    if (elastic) nh_elastic(&sn, h, c1, s_vec, o->c0);
+    double rdot = rate(&r, w_rel, s_dot), sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
+    double ms = 0.0, fp = 0.0, md = 0.0;
+    if (cone) {
+      bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
+      add_q(tau, fs, &r, ms + md);
+      add_q(tau, fs, &th, -ms * fp);
+      power += -md * rdot;
+    }
+    double es = 0.0, ed = 0.0;
+    if (elastic) {
+      es = spring(j->ebk, sn.value);
+      ed = damper(j->ebc, sdot);
+      add_q(tau, fs, &sn, es + ed);
+      power += -ed * sdot;
+    }
     double f = muscle(o, act, slot + 1, rdot, rates, &power);
     add_q(tau, fs, &r, f);
     if (report) {
@@ -194,15 +289,24 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
   {
     const Block* j = o->blk + nj + 2;
     Quantity psi;
-    head_twist(&psi, h, c1);
+    double pyx[2];
+    head_twist_deferred(&psi, pyx, h, c1);
+    int elastic_twist = report || j->has_et;
+    int tstop = twist_stop_needed(j, &psi, pyx, elastic_twist, report);
     double psidot = rate(&psi, w_rel, s_dot);
-    double ts, td;
-    twist_stop(psi.value, psidot, j, &ts, &td);
-    add_q(tau, fs, &psi, ts + td);
-    power += -td * psidot;
-    double ws = spring(j->etk, psi.value - o->psih0), wd = damper(j->etc, psidot);
-    add_q(tau, fs, &psi, ws + wd);
-    power += -wd * psidot;
+    double ts = 0.0, td = 0.0;
+    if (tstop) {
+      twist_stop(psi.value, psidot, j, &ts, &td);
+      add_q(tau, fs, &psi, ts + td);
+      power += -td * psidot;
+    }
+    double ws = 0.0, wd = 0.0;
+    if (elastic_twist) {
+      ws = spring(j->etk, psi.value - o->psih0);
+      wd = damper(j->etc, psidot);
+      add_q(tau, fs, &psi, ws + wd);
+      power += -wd * psidot;
+    }
     double f = muscle(o, act, slot + 2, psidot, rates, &power);
     add_q(tau, fs, &psi, f);
     if (report) {
@@ -228,9 +332,8 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
   }
 
   if (qfrc) {
-    add_pair(qfrc, jac + 3 * nv * (nb - 1), jac, tau, nv);
+    add_pair(qfrc, d->cdof, o->pair_dof + w * nj, o->pair_sign + w * nj, o->npair[nj], tau);
     for (int k = 0; k < 3; k++) qfrc[o->slide_dof + k] += fs[k];
   }
-  mj_freeStack(d);
   return power;
 }

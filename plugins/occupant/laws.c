@@ -16,14 +16,20 @@ static double sgn1(double x) {
   return copysign(1.0, x);
 }
 
+/* The cubic term's pow only where its coefficient is nonzero (a 0 coefficient gives +0 either
+ * way): pow was a tenth of the plugin's time, and the laws are mostly linear. */
+static double cubic(double k, double a) {
+  return k != 0.0 ? k * pow(a, 3) : 0.0;
+}
+
 double spring(const double* k, double x) {
   double ax = fabs(x);
-  return -(k[0] * ax + k[1] * ax * ax + k[2] * pow(ax, 3)) * sgn1(x);
+  return -(k[0] * ax + k[1] * ax * ax + cubic(k[2], ax)) * sgn1(x);
 }
 
 double damper(const double* c, double xdot) {
   double a = fabs(xdot);
-  return -(c[0] * a + c[1] * a * a + c[2] * pow(a, 3)) * sgn1(xdot);
+  return -(c[0] * a + c[1] * a * a + cubic(c[2], a)) * sgn1(xdot);
 }
 
 static void cone(double theta, double front, double back, double side, double* f, double* fp) {
@@ -36,6 +42,45 @@ static void cone(double theta, double front, double back, double side, double* f
   if (den == 0.0) return;
   *f = side * ax / sqrt(den);
   *fp = -side * ax * (ax * ax - side * side) * s * c / pow(den, 1.5);
+}
+
+/* The cone's radius f = side ax / sqrt((ax sin)^2 + (side cos)^2) lies between min(ax, side) and
+ * max(ax, side) but for round-off (~1e-16 relative); the angles used are 1e-9 smaller, so
+ * R < it means R - f < 0 for every Theta (and |psi| < it, |psi| - twist < 0), with a margin that
+ * no rounding of y, x or of the products below reaches. Only for angles in (0, pi/2), the
+ * stops' range; else no test. */
+static void inner(double angle, double* s, double* c) {
+  if (angle > 0.0 && angle < HALF_PI) {
+    angle *= 1.0 - 1e-9;
+    *s = sin(angle);
+    *c = cos(angle);
+  } else {
+    *s = 0.0;
+    *c = 1.0;
+  }
+}
+
+static int nonzero(const double* k) {
+  return k[0] != 0.0 || k[1] != 0.0 || k[2] != 0.0;
+}
+
+void block_derive(Block* j) {
+  inner(fmin(fmin(j->front, j->back), j->side), &j->inner_sin, &j->inner_cos);
+  inner(j->twist, &j->twist_sin, &j->twist_cos);
+  j->has_sb = nonzero(j->sbk) || nonzero(j->sbc);
+  j->has_st = nonzero(j->stk) || nonzero(j->stc);
+  j->has_eb = nonzero(j->ebk) || nonzero(j->ebc);
+  j->has_et = nonzero(j->etk) || nonzero(j->etc);
+}
+
+/* atan2(y, x) < lo for y >= 0 and 0 < lo < pi/2: (x, y) turns less than (cos lo, sin lo) */
+int inside_cone(const Block* j, double y, double x) {
+  return j->inner_sin > 0.0 && j->inner_cos * y < j->inner_sin * x;
+}
+
+/* |atan2(y, x)| < lo for 0 < lo < pi/2 (x > 0 follows) */
+int inside_twist(const Block* j, double y, double x) {
+  return j->twist_sin > 0.0 && j->twist_cos * fabs(y) < j->twist_sin * x;
 }
 
 static double ramp(double delta, double length) {

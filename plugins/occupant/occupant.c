@@ -102,12 +102,76 @@ static void occupant_clear(Occupant* o) {
   free(o->rate);
   free(o->sens);
   free(o->report);
+  free(o->chain);
+  free(o->lane);
+  free(o->pair_dof);
+  free(o->pair_sign);
+  free(o->npair);
+  free(o->axes);
+  free(o->omega);
 }
 
 static void occupant_free(Occupant* o) {
   if (!o) return;
   occupant_clear(o);
   free(o);
+}
+
+/* in[v] = 1 for the dofs whose rotation moves `body` (mj_jac's ancestor walk from its weld
+ * body's last dof), 0 elsewhere; slide dofs (and a free joint's translations) count 0 */
+static void chain_of(const mjModel* m, int body, int* in) {
+  for (int v = 0; v < m->nv; v++) in[v] = 0;
+  body = m->body_weldid[body];
+  if (m->body_dofnum[body] == 0) return;
+  for (int v = m->body_dofadr[body] + m->body_dofnum[body] - 1; v >= 0; v = m->dof_parentid[v]) {
+    int jnt = m->dof_jntid[v];
+    int type = m->jnt_type[jnt];
+    if (type == mjJNT_SLIDE || (type == mjJNT_FREE && v - m->jnt_dofadr[jnt] < 3)) continue;
+    in[v] = 1;
+  }
+}
+
+/* the sparse rotation Jacobians (see Occupant.chain): each body's chain, each pair's dofs */
+static int bind_chains(const mjModel* m, Occupant* o) {
+  int nv = m->nv, nb = o->nbody, np = o->n;
+  size_t w = (size_t)(nv > 0 ? nv : 1);
+  o->chain = (int*)calloc(w * (size_t)nb, sizeof(int));
+  o->lane = (int*)calloc((size_t)(6 * nb), sizeof(int));
+  o->pair_dof = (int*)calloc(w * (size_t)np, sizeof(int));
+  o->pair_sign = (int*)calloc(w * (size_t)np, sizeof(int));
+  o->npair = (int*)calloc((size_t)np, sizeof(int));
+  o->axes = (double*)calloc((size_t)(9 * nb), sizeof(double));
+  o->omega = (double*)calloc((size_t)(3 * nb), sizeof(double));
+  int* in = (int*)calloc(w * (size_t)nb, sizeof(int));
+  if (!o->chain || !o->lane || !o->pair_dof || !o->pair_sign || !o->npair || !o->axes ||
+      !o->omega || !in) {
+    free(in);
+    return -1;
+  }
+  int lanes = nv - nv % 4;  /* mju_dot sums dof v in lane v mod 4 below this, then the tail */
+  for (int k = 0; k < nb; k++) {
+    chain_of(m, o->body[k], in + w * k);
+    int count = 0;
+    for (int l = 0; l < 5; l++) {
+      o->lane[6 * k + l] = count;
+      for (int v = 0; v < nv; v++) {
+        if (in[w * k + v] && (v < lanes ? v % 4 == l : l == 4)) o->chain[w * k + count++] = v;
+      }
+    }
+    o->lane[6 * k + 5] = count;
+  }
+  for (int p = 0; p < np; p++) {
+    /* torso joint p + 1: (element p + 1, element p + 2); the neck: (head, chest) */
+    const int* ia = in + w * (p < np - 1 ? p : nb - 1);
+    const int* ib = in + w * (p < np - 1 ? p + 1 : 0);
+    for (int v = 0; v < nv; v++) {
+      if (ia[v] == ib[v]) continue;
+      o->pair_dof[w * p + o->npair[p]] = v;
+      o->pair_sign[w * p + o->npair[p]++] = ia[v] ? 1 : -1;
+    }
+  }
+  free(in);
+  return 0;
 }
 
 /* Parse exactly `count` numbers of attribute `key` into out; message into err on failure. */
@@ -339,6 +403,7 @@ static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t 
   BLOCK("muscle_bending", mb, NMUSCLE)
   BLOCK("muscle_twist", mt, NMUSCLE)
 #undef BLOCK
+  for (int b = 0; b < nblk; b++) block_derive(o->blk + b);
 
   double neck_muscle[NMUSCLE];
   if (read_numbers(m, instance, "neck_l_eq", &o->l_eq, 1, err, nerr)) goto fail;
@@ -365,6 +430,11 @@ static Occupant* occupant_new(const mjModel* m, int instance, char* err, size_t 
                name, prefix);
       goto fail;
     }
+  }
+
+  if (bind_chains(m, o)) {
+    snprintf(err, nerr, PLUGIN_NAME ": out of memory");
+    goto fail;
   }
 
   /* neck slides neck_x, neck_y, neck_z: consecutive slide joints */

@@ -69,17 +69,25 @@ void bowman_axes(double ax[3][3], const mjtNum* xmat) {
   }
 }
 
-static void angle_between(Quantity* q, const double* p, const double* v) {
+/* the angle between p and v: its gradient, and the arguments of its atan2 in yx */
+static void angle_between_deferred(Quantity* q, double yx[2], const double* p, const double* v) {
   double cr[3];
   cross3(cr, p, v);
   double s = sqrt(dot3(cr, cr));
-  q->value = atan2(s, dot3(p, v));
+  yx[0] = s;
+  yx[1] = dot3(p, v);
   if (s > TINY) {
     for (int k = 0; k < 3; k++) q->g[k] = -cr[k] / s;
   } else {
     zero3(q->g);
   }
   zero3(q->gs);
+}
+
+static void angle_between(Quantity* q, const double* p, const double* v) {
+  double yx[2];
+  angle_between_deferred(q, yx, p, v);
+  q->value = atan2(yx[0], yx[1]);
 }
 
 static void atan2_grad(double* r, double n, double d, const double* gn, const double* gd) {
@@ -113,8 +121,14 @@ void neutral_axes(double out[3][3], const double* n, const double a[3][3]) {
   }
 }
 
+void bending_deferred(Quantity* q, double yx[2], const double a[3][3], const double b[3][3]) {
+  angle_between_deferred(q, yx, a[2], b[2]);
+}
+
 void bending(Quantity* q, const double a[3][3], const double b[3][3]) {
-  angle_between(q, a[2], b[2]);
+  double yx[2];
+  bending_deferred(q, yx, a, b);
+  q->value = atan2(yx[0], yx[1]);
 }
 
 void heading(Quantity* q, const double a[3][3], const double b[3][3], double ta, double la,
@@ -130,15 +144,22 @@ void heading(Quantity* q, const double a[3][3], const double b[3][3], double ta,
   zero3(q->gs);
 }
 
-void twist(Quantity* q, const double a[3][3], const double b[3][3]) {
+void twist_deferred(Quantity* q, double yx[2], const double a[3][3], const double b[3][3]) {
   double nn = dot3(b[0], a[1]);
   double dd = dot3(b[0], a[0]);
   double c1[3], c0[3];
   cross3(c1, a[1], b[0]);
   cross3(c0, a[0], b[0]);
   atan2_grad(q->g, nn, dd, c1, c0);
-  q->value = atan2(nn, dd);
+  yx[0] = nn;
+  yx[1] = dd;
   zero3(q->gs);
+}
+
+void twist(Quantity* q, const double a[3][3], const double b[3][3]) {
+  double yx[2];
+  twist_deferred(q, yx, a, b);
+  q->value = atan2(yx[0], yx[1]);
 }
 
 void elastic_bending(Quantity* q, const double a[3][3], const double b[3][3],
@@ -156,6 +177,12 @@ void neck_length(Quantity* q, const double* s) {
 }
 
 void nt_bending(Quantity* q, const double* s) {
+  double yx[2];
+  nt_bending_deferred(q, yx, s);
+  q->value = atan2(yx[0], yx[1]);
+}
+
+void nt_bending_deferred(Quantity* q, double yx[2], const double* s) {
   double x = s[0], y = s[1], z = s[2];
   double rho = hypot(x, y);
   double l2 = dot3(s, s);
@@ -167,7 +194,8 @@ void nt_bending(Quantity* q, const double* s) {
   } else {
     zero3(q->gs);
   }
-  q->value = atan2(rho, -z);
+  yx[0] = rho;
+  yx[1] = -z;
 }
 
 void nt_heading(Quantity* q, const double* s) {
@@ -226,8 +254,10 @@ static double head_dot_unit_neck(double* g, double* gs, const double* p, const d
   return cosv;
 }
 
-static void acos_of(Quantity* q, double cosv, const double* g, const double* gs, double sin_v) {
-  q->value = atan2(sin_v, cosv);
+static void acos_of(Quantity* q, double yx[2], double cosv, const double* g, const double* gs,
+                    double sin_v) {
+  yx[0] = sin_v;
+  yx[1] = cosv;
   if (sin_v < TINY) {
     zero3(q->g);
     zero3(q->gs);
@@ -239,20 +269,35 @@ static void acos_of(Quantity* q, double cosv, const double* g, const double* gs,
   }
 }
 
-/* acos(p . l/l) for p fixed in the head (nh_bending with p = -k_h, nh_elastic with p = h^T c0) */
-static void head_angle(Quantity* q, const double* p, const double c1[3][3], const double* s) {
+/* acos(p . l/l) for p fixed in the head (nh_bending with p = -k_h, nh_elastic with p = h^T c0),
+ * its value deferred: the arguments of its atan2 in yx */
+static void head_angle_deferred(Quantity* q, double yx[2], const double* p,
+                                const double c1[3][3], const double* s) {
   double g[3], gs[3], vec[3], cr[3];
   double cosv = head_dot_unit_neck(g, gs, p, c1, s);
   rows_t_vec(vec, c1, s);
   cross3(cr, p, vec);
   double sin_v = norm3(cr) / norm3(s);
-  acos_of(q, cosv, g, gs, sin_v);
+  acos_of(q, yx, cosv, g, gs, sin_v);
+}
+
+static void head_angle(Quantity* q, const double* p, const double c1[3][3], const double* s) {
+  double yx[2];
+  head_angle_deferred(q, yx, p, c1, s);
+  q->value = atan2(yx[0], yx[1]);
+}
+
+void nh_bending_deferred(Quantity* q, double yx[2], const double h[3][3], const double c1[3][3],
+                         const double* s) {
+  double p[3];
+  scale3(p, h[2], -1.0);
+  head_angle_deferred(q, yx, p, c1, s);
 }
 
 void nh_bending(Quantity* q, const double h[3][3], const double c1[3][3], const double* s) {
-  double p[3];
-  scale3(p, h[2], -1.0);
-  head_angle(q, p, c1, s);
+  double yx[2];
+  nh_bending_deferred(q, yx, h, c1, s);
+  q->value = atan2(yx[0], yx[1]);
 }
 
 void nh_heading(Quantity* q, const double h[3][3], const double c1[3][3], const double* s) {
@@ -275,7 +320,14 @@ void nh_elastic(Quantity* q, const double h[3][3], const double c1[3][3], const 
 
 /* psi^h is the torso twist of the pair (chest, head); its gradient is w.r.t. w_chest - w_head,
    so negated for w_head - w_chest. */
-void head_twist(Quantity* q, const double h[3][3], const double c1[3][3]) {
-  twist(q, c1, h);
+void head_twist_deferred(Quantity* q, double yx[2], const double h[3][3],
+                         const double c1[3][3]) {
+  twist_deferred(q, yx, c1, h);
   for (int i = 0; i < 3; i++) q->g[i] = -q->g[i];
+}
+
+void head_twist(Quantity* q, const double h[3][3], const double c1[3][3]) {
+  double yx[2];
+  head_twist_deferred(q, yx, h, c1);
+  q->value = atan2(yx[0], yx[1]);
 }

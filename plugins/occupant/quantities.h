@@ -35,6 +35,20 @@ void twist(Quantity* q, const double a[3][3], const double b[3][3]);     /* psi 
 void elastic_bending(Quantity* q, const double a[3][3], const double b[3][3],
                      const double* w0);                                   /* S, reference w0 */
 
+/* The bending angles R with the value deferred: g, gs, and in yx the arguments of its atan2
+ * (y >= 0, x): q->value is atan2(yx[0], yx[1]) (bending, nt_bending and nh_bending do just
+ * that). evaluate.c skips the atan2 where only the bending stop needs R and R is surely inside
+ * the stop cone (inside_cone), and likewise for the twists (inside_twist). */
+void bending_deferred(Quantity* q, double yx[2], const double a[3][3], const double b[3][3]);
+void nt_bending_deferred(Quantity* q, double yx[2], const double* s);
+void nh_bending_deferred(Quantity* q, double yx[2], const double h[3][3], const double c1[3][3],
+                         const double* s);
+
+/* the twists likewise (y, x of any sign): twist and head_twist set atan2(yx[0], yx[1]) */
+void twist_deferred(Quantity* q, double yx[2], const double a[3][3], const double b[3][3]);
+void head_twist_deferred(Quantity* q, double yx[2], const double h[3][3],
+                         const double c1[3][3]);
+
 /* neck: length, N-T (from the neck vector), N-H (seen from the head), H-T */
 void neck_length(Quantity* q, const double* s);
 void nt_bending(Quantity* q, const double* s);
