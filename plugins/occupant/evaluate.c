@@ -36,35 +36,16 @@ static double muscle(const Occupant* o, const mjtNum* act, int slot, double xdot
   return force;
 }
 
-/* A body's angular velocity J_rot qvel from its chain (Occupant.chain, .lane), in
- * mju_mulMatVec's order of additions over the dense row (mju_dot: four lanes by dof mod 4,
- * combined as (0 + 2) + (1 + 3), then the tail of nv mod 4 in order), so it is the dense
- * product's to the last bit: the zeros it skips add nothing. */
-static void body_omega(double* w, const mjtNum* cdof, const mjtNum* qvel, const int* dofs,
-                       const int* lane) {
-  double sum[5][3];
-  for (int l = 0; l < 5; l++) {
-    double x = 0.0, y = 0.0, z = 0.0;
-    for (int k = lane[l]; k < lane[l + 1]; k++) {
-      const mjtNum* c = cdof + 6 * dofs[k];
-      double q = qvel[dofs[k]];
-      if (l == 4 && k == lane[l]) {  /* the tail's sum starts at its first product */
-        x = c[0] * q;
-        y = c[1] * q;
-        z = c[2] * q;
-      } else {
-        x += c[0] * q;
-        y += c[1] * q;
-        z += c[2] * q;
-      }
-    }
-    sum[l][0] = x;
-    sum[l][1] = y;
-    sum[l][2] = z;
-  }
-  for (int r = 0; r < 3; r++) {
-    double res = (sum[0][r] + sum[2][r]) + (sum[1][r] + sum[3][r]);
-    w[r] = lane[5] > lane[4] ? res + sum[4][r] : res;
+/* A body's angular velocity J_rot qvel summed over its chain (Occupant.chain) */
+static void chain_omega(double* w, const mjtNum* cdof, const mjtNum* qvel, const int* dofs,
+                        int nd) {
+  w[0] = w[1] = w[2] = 0.0;
+  for (int k = 0; k < nd; k++) {
+    const mjtNum* c = cdof + 6 * dofs[k];
+    double q = qvel[dofs[k]];
+    w[0] += c[0] * q;
+    w[1] += c[1] * q;
+    w[2] += c[2] * q;
   }
 }
 
@@ -91,6 +72,11 @@ static int stop_needed(const Block* j, Quantity* r, const double yx[2], const mj
   if (!report && (!j->has_sb || inside_cone(j, yx[0], yx[1]))) return 0;
   r->value = atan2(yx[0], yx[1]);
   return 1;
+}
+
+/* Once R is known: whether the stop is needed at the heading whose atan2 arguments are hyx */
+static int cone_needed(const Block* j, double r, const double hyx[2], const mjtNum* report) {
+  return report || !inside_cone_at(j, r, hyx[0], hyx[1]);
 }
 
 /* The same for the twist stop at psi; psi's value is set where the twist stop or the elastic
@@ -124,8 +110,15 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
   size_t w = (size_t)(nv > 0 ? nv : 1);
   double(*axes)[3][3] = (double(*)[3][3])o->axes;
   double* omega = o->omega;
+  /* angular velocities: the rotation part of MuJoCo's com-based body velocities (J_rot qvel to
+   * round-off), summed here only where sleeping can leave cvel stale */
+  int sleep = mjENABLED(mjENBL_SLEEP);
   for (int k = 0; k < nb; k++) {
-    body_omega(omega + 3 * k, d->cdof, d->qvel, o->chain + w * k, o->lane + 6 * k);
+    if (sleep) {
+      chain_omega(omega + 3 * k, d->cdof, d->qvel, o->chain + w * k, o->nchain[k]);
+    } else {
+      for (int r = 0; r < 3; r++) omega[3 * k + r] = d->cvel[6 * o->body[k] + r];
+    }
     bowman_axes(axes[k], d->xmat + 9 * o->body[k]);
   }
   const mjtNum* act = d->act;
@@ -150,6 +143,11 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     double yx[2], pyx[2];
     bending_deferred(&r, yx, a, b);
     int cone = stop_needed(j, &r, yx, report);
+    if (cone) {
+      double hyx[2];
+      heading_args(hyx, a, b, o->offset[i], o->length[i], o->offset[i + 1]);
+      cone = cone_needed(j, r.value, hyx, report);
+    }
     if (cone) heading(&th, a, b, o->offset[i], o->length[i], o->offset[i + 1]);
     int elastic_twist = report || j->has_et;
     twist_deferred(&psi, pyx, a, b);
@@ -222,6 +220,11 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     double yx[2];
     nt_bending_deferred(&r, yx, s_vec);
     int cone = stop_needed(j, &r, yx, report);
+    if (cone) {
+      double hyx[2];
+      nt_heading_args(hyx, s_vec);
+      cone = cone_needed(j, r.value, hyx, report);
+    }
     if (cone) nt_heading(&th, s_vec);
     int elastic = report || j->has_eb;
     if (elastic) nt_elastic(&sn, s_vec, o->s0);
@@ -257,6 +260,11 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     double yx[2];
     nh_bending_deferred(&r, yx, h, c1, s_vec);
     int cone = stop_needed(j, &r, yx, report);
+    if (cone) {
+      double hyx[2];
+      nh_heading_args(hyx, h, c1, s_vec);
+      cone = cone_needed(j, r.value, hyx, report);
+    }
     if (cone) nh_heading(&th, h, c1, s_vec);
     int elastic = report || j->has_eb;
     if (elastic) nh_elastic(&sn, h, c1, s_vec, o->c0);

@@ -32,16 +32,26 @@ double damper(const double* c, double xdot) {
   return -(c[0] * a + c[1] * a * a + cubic(c[2], a)) * sgn1(xdot);
 }
 
-static void cone(double theta, double front, double back, double side, double* f, double* fp) {
+/* the cone's radius f(theta); *fp_args gets what f'(theta) needs (see cone_slope) */
+static double cone(double theta, double front, double back, double side, double fp_args[4]) {
   double ax = fabs(theta) <= HALF_PI ? front : back;
-  *f = 0.0;
-  *fp = 0.0;
-  if (ax == 0.0 && side == 0.0) return;
+  fp_args[0] = 0.0;  /* den: 0 gives f' = 0 */
+  if (ax == 0.0 && side == 0.0) return 0.0;
   double s = sin(theta), c = cos(theta);
   double den = (ax * s) * (ax * s) + (side * c) * (side * c);
-  if (den == 0.0) return;
-  *f = side * ax / sqrt(den);
-  *fp = -side * ax * (ax * ax - side * side) * s * c / pow(den, 1.5);
+  if (den == 0.0) return 0.0;
+  fp_args[0] = den;
+  fp_args[1] = ax;
+  fp_args[2] = s;
+  fp_args[3] = c;
+  return side * ax / sqrt(den);
+}
+
+/* f'(theta), only where the stop is entered (its pow is not needed elsewhere) */
+static double cone_slope(double side, const double fp_args[4]) {
+  double den = fp_args[0], ax = fp_args[1], s = fp_args[2], c = fp_args[3];
+  if (den == 0.0) return 0.0;
+  return -side * ax * (ax * ax - side * side) * s * c / pow(den, 1.5);
 }
 
 /* The cone's radius f = side ax / sqrt((ax sin)^2 + (side cos)^2) lies between min(ax, side) and
@@ -78,6 +88,21 @@ int inside_cone(const Block* j, double y, double x) {
   return j->inner_sin > 0.0 && j->inner_cos * y < j->inner_sin * x;
 }
 
+/* R < f(Theta) for Theta = atan2(y, x), from sin and cos of Theta as y, x over their norm
+ * (within a few ulps of sin and cos of the atan2), by a margin of 1e-9 relative that those
+ * ulps (amplified at most by the cone's shape) do not reach; not near |Theta| = pi/2, where the
+ * cone switches between front and back */
+int inside_cone_at(const Block* j, double r, double y, double x) {
+  double rho = sqrt(y * y + x * x);
+  if (!(rho > 0.0)) return 0;
+  double s = y / rho, c = x / rho;
+  if (!(fabs(c) > 1e-6)) return 0;
+  double ax = c > 0.0 ? j->front : j->back, side = j->side;
+  if (!(ax > 0.0 && side > 0.0)) return 0;
+  double den = (ax * s) * (ax * s) + (side * c) * (side * c);
+  return r < side * ax / sqrt(den) * (1.0 - 1e-9);
+}
+
 /* |atan2(y, x)| < lo for 0 < lo < pi/2 (x > 0 follows) */
 int inside_twist(const Block* j, double y, double x) {
   return j->twist_sin > 0.0 && j->twist_cos * fabs(y) < j->twist_sin * x;
@@ -91,13 +116,14 @@ static double ramp(double delta, double length) {
 /* bending stop: spring moment, f', damper moment (all 0 inside the cone) */
 void bending_stop(double r, double theta, double rdot, const Block* j, double* ms,
                   double* fp, double* md) {
-  double f;
-  cone(theta, j->front, j->back, j->side, &f, fp);
+  double fp_args[4];
+  double f = cone(theta, j->front, j->back, j->side, fp_args);
   double delta = r - f;
   if (delta <= 0.0) {
     *ms = *fp = *md = 0.0;
     return;
   }
+  *fp = cone_slope(j->side, fp_args);
   *ms = spring(j->sbk, delta);
   *md = ramp(delta, j->ramp) * damper(j->sbc, rdot);
 }

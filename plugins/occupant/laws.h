@@ -31,6 +31,10 @@ void block_derive(Block* j);
  * Theta is needed; 0 when that is not sure (R must then be computed and bending_stop called) */
 int inside_cone(const Block* j, double y, double x);
 
+/* 1 when R is surely inside j's stop cone at Theta = atan2(y, x) (Theta's atan2 and the cone's
+ * sin and cos then are not needed) */
+int inside_cone_at(const Block* j, double r, double y, double x);
+
 /* 1 when the twist psi = atan2(y, x) is surely inside j's twist stop (|psi| < twist): the twist
  * stop then adds nothing (twist_stop gives 0) */
 int inside_twist(const Block* j, double y, double x);

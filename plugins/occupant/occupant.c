@@ -103,7 +103,7 @@ static void occupant_clear(Occupant* o) {
   free(o->sens);
   free(o->report);
   free(o->chain);
-  free(o->lane);
+  free(o->nchain);
   free(o->pair_dof);
   free(o->pair_sign);
   free(o->npair);
@@ -136,29 +136,23 @@ static int bind_chains(const mjModel* m, Occupant* o) {
   int nv = m->nv, nb = o->nbody, np = o->n;
   size_t w = (size_t)(nv > 0 ? nv : 1);
   o->chain = (int*)calloc(w * (size_t)nb, sizeof(int));
-  o->lane = (int*)calloc((size_t)(6 * nb), sizeof(int));
+  o->nchain = (int*)calloc((size_t)nb, sizeof(int));
   o->pair_dof = (int*)calloc(w * (size_t)np, sizeof(int));
   o->pair_sign = (int*)calloc(w * (size_t)np, sizeof(int));
   o->npair = (int*)calloc((size_t)np, sizeof(int));
   o->axes = (double*)calloc((size_t)(9 * nb), sizeof(double));
   o->omega = (double*)calloc((size_t)(3 * nb), sizeof(double));
   int* in = (int*)calloc(w * (size_t)nb, sizeof(int));
-  if (!o->chain || !o->lane || !o->pair_dof || !o->pair_sign || !o->npair || !o->axes ||
+  if (!o->chain || !o->nchain || !o->pair_dof || !o->pair_sign || !o->npair || !o->axes ||
       !o->omega || !in) {
     free(in);
     return -1;
   }
-  int lanes = nv - nv % 4;  /* mju_dot sums dof v in lane v mod 4 below this, then the tail */
   for (int k = 0; k < nb; k++) {
     chain_of(m, o->body[k], in + w * k);
-    int count = 0;
-    for (int l = 0; l < 5; l++) {
-      o->lane[6 * k + l] = count;
-      for (int v = 0; v < nv; v++) {
-        if (in[w * k + v] && (v < lanes ? v % 4 == l : l == 4)) o->chain[w * k + count++] = v;
-      }
+    for (int v = 0; v < nv; v++) {
+      if (in[w * k + v]) o->chain[w * k + o->nchain[k]++] = v;
     }
-    o->lane[6 * k + 5] = count;
   }
   for (int p = 0; p < np; p++) {
     /* torso joint p + 1: (element p + 1, element p + 2); the neck: (head, chest) */

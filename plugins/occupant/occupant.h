@@ -65,14 +65,14 @@ typedef struct {
   double* psi0;          /* n-1 */
   double s0[3], c0[3], psih0;
   int slide_qpos, slide_dof;
-  /* The bodies' rotation Jacobians, sparse (bind_chains): a body's angular velocity is
-   * sum cdof_rot[v] qvel[v] over its chain (the dofs whose rotation moves it, as mj_jac walks
-   * them; slides left out: their cdof_rot is 0), and a joint's moment tau on the pair (a, b)
-   * adds +-cdof_rot[v] . tau at the dofs in one chain and not the other (those in both cancel
-   * exactly in J_a - J_b). */
-  int* chain;            /* nbody rows of nv: each body's chain dofs by mju_dot's lane (dof mod 4
-                          * below nv - nv mod 4, then the tail), ascending within one */
-  int* lane;             /* nbody rows of 6: where each lane's dofs start in the row, then the end */
+  /* The bodies' rotation Jacobians, sparse (bind_chains): a body's chain is the dofs whose
+   * rotation moves it, as mj_jac walks them (slides left out: their cdof_rot is 0). A joint's
+   * moment tau on the pair (a, b) adds +-cdof_rot[v] . tau at the dofs in one chain and not the
+   * other (those in both cancel exactly in J_a - J_b). The bodies' angular velocities are
+   * d->cvel's; with sleeping enabled (cvel of sleeping bodies is not updated) they are summed
+   * over the chains. */
+  int* chain;            /* nbody rows of nv: each body's chain dofs, ascending */
+  int* nchain;           /* nbody */
   int* pair_dof;         /* n rows of nv (torso joints 1..n-1, then the neck): dofs, ascending */
   int* pair_sign;        /* +1: in a's chain only, -1: in b's only */
   int* npair;            /* n */

@@ -131,6 +131,14 @@ void bending(Quantity* q, const double a[3][3], const double b[3][3]) {
   q->value = atan2(yx[0], yx[1]);
 }
 
+void heading_args(double yx[2], const double a[3][3], const double b[3][3], double ta,
+                  double la, double tb) {
+  double u[3];
+  for (int k = 0; k < 3; k++) u[k] = ta * a[0][k] - 0.5 * la * a[2][k];
+  yx[0] = dot3(u, b[1]);
+  yx[1] = -tb + dot3(u, b[0]);
+}
+
 void heading(Quantity* q, const double a[3][3], const double b[3][3], double ta, double la,
                     double tb) {
   double u[3], c1[3], c0[3];
@@ -242,18 +250,6 @@ static double head_dot_neck(double* g, double* gs, const double* p, const double
   return dot3(p, vec);
 }
 
-static double head_dot_unit_neck(double* g, double* gs, const double* p, const double c1[3][3],
-                                 const double* s) {
-  double length = norm3(s);
-  double val = head_dot_neck(g, gs, p, c1, s);
-  double cosv = val / length;
-  for (int k = 0; k < 3; k++) {
-    g[k] = g[k] / length;
-    gs[k] = gs[k] / length - cosv * s[k] / (length * length);
-  }
-  return cosv;
-}
-
 static void acos_of(Quantity* q, double yx[2], double cosv, const double* g, const double* gs,
                     double sin_v) {
   yx[0] = sin_v;
@@ -273,11 +269,15 @@ static void acos_of(Quantity* q, double yx[2], double cosv, const double* g, con
  * its value deferred: the arguments of its atan2 in yx */
 static void head_angle_deferred(Quantity* q, double yx[2], const double* p,
                                 const double c1[3][3], const double* s) {
-  double g[3], gs[3], vec[3], cr[3];
-  double cosv = head_dot_unit_neck(g, gs, p, c1, s);
-  rows_t_vec(vec, c1, s);
-  cross3(cr, p, vec);
-  double sin_v = norm3(cr) / norm3(s);
+  /* cos = p . L / l with its gradients (p x L / l, ...), sin = |p x L| / l: one L = c1^T s */
+  double g[3], gs[3], cr[3];
+  double length = norm3(s);
+  double cosv = head_dot_neck(cr, gs, p, c1, s) / length;
+  for (int k = 0; k < 3; k++) {
+    g[k] = cr[k] / length;
+    gs[k] = gs[k] / length - cosv * s[k] / (length * length);
+  }
+  double sin_v = norm3(cr) / length;
   acos_of(q, yx, cosv, g, gs, sin_v);
 }
 
@@ -298,6 +298,18 @@ void nh_bending(Quantity* q, const double h[3][3], const double c1[3][3], const 
   double yx[2];
   nh_bending_deferred(q, yx, h, c1, s);
   q->value = atan2(yx[0], yx[1]);
+}
+
+void nt_heading_args(double yx[2], const double* s) {
+  yx[0] = s[1];
+  yx[1] = s[0];
+}
+
+void nh_heading_args(double yx[2], const double h[3][3], const double c1[3][3], const double* s) {
+  double vec[3];
+  rows_t_vec(vec, c1, s);
+  yx[0] = -dot3(h[1], vec);
+  yx[1] = -dot3(h[0], vec);
 }
 
 void nh_heading(Quantity* q, const double h[3][3], const double c1[3][3], const double* s) {

@@ -44,6 +44,13 @@ void nt_bending_deferred(Quantity* q, double yx[2], const double* s);
 void nh_bending_deferred(Quantity* q, double yx[2], const double h[3][3], const double c1[3][3],
                          const double* s);
 
+/* The headings' atan2 arguments alone (Theta = atan2(yx[0], yx[1]), to round-off): enough to
+ * tell that R is surely inside the cone (inside_cone_at), and cheaper than the heading */
+void heading_args(double yx[2], const double a[3][3], const double b[3][3], double ta,
+                  double la, double tb);
+void nt_heading_args(double yx[2], const double* s);
+void nh_heading_args(double yx[2], const double h[3][3], const double c1[3][3], const double* s);
+
 /* the twists likewise (y, x of any sign): twist and head_twist set atan2(yx[0], yx[1]) */
 void twist_deferred(Quantity* q, double yx[2], const double a[3][3], const double b[3][3]);
 void head_twist_deferred(Quantity* q, double yx[2], const double h[3][3],
