@@ -53,6 +53,7 @@ static void chain_omega(double* w, const mjtNum* cdof, const mjtNum* qvel, const
  * as the dense difference, whose other columns are exactly 0 */
 static void add_pair(mjtNum* qfrc, const mjtNum* cdof, const int* dofs, const int* sign, int nd,
                      const double* tau) {
+  if (tau[0] == 0.0 && tau[1] == 0.0 && tau[2] == 0.0) return;  /* it would add exactly 0 */
   for (int k = 0; k < nd; k++) {
     const mjtNum* c = cdof + 6 * dofs[k];
     if (sign[k] > 0) {
@@ -139,9 +140,12 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     /* A law whose coefficients are all 0, or a stop surely not entered, adds exactly 0 (its
      * moments are 0): it is skipped, and so are the quantities (and their atan2) that only it
      * needs, unless the sensors report them. */
-    Quantity r, th, psi, s;
+    /* A gradient is computed where something uses it (else left 0, and the rate 0): R's by the
+     * bending stop and muscle, psi's by the twist stop, elastic twist and muscle. */
+    Quantity r = {0}, th, psi = {0}, s;
     double yx[2], pyx[2];
-    bending_deferred(&r, yx, a, b);
+    int rg = report || o->mus[2 * i].actuator >= 0;
+    bending_deferred(rg ? &r : NULL, yx, a, b);
     int cone = stop_needed(j, &r, yx, report);
     if (cone) {
       double hyx[2];
@@ -149,12 +153,17 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
       cone = cone_needed(j, r.value, hyx, report);
     }
     if (cone) heading(&th, a, b, o->offset[i], o->length[i], o->offset[i + 1]);
+    if (cone && !rg) bending_deferred(&r, yx, a, b);
+    rg = rg || cone;
     int elastic_twist = report || j->has_et;
-    twist_deferred(&psi, pyx, a, b);
+    int tg = elastic_twist || o->mus[2 * i + 1].actuator >= 0;
+    twist_deferred(tg ? &psi : NULL, pyx, a, b);
     int tstop = twist_stop_needed(j, &psi, pyx, elastic_twist, report);
+    if (tstop && !tg) twist_deferred(&psi, pyx, a, b);
+    tg = tg || tstop;
     int elastic = report || j->has_eb;
     if (elastic) elastic_bending(&s, a, b, o->w0 + 3 * i);
-    double rdot = rate(&r, w_rel, zero), psidot = rate(&psi, w_rel, zero);
+    double rdot = rg ? rate(&r, w_rel, zero) : 0.0, psidot = tg ? rate(&psi, w_rel, zero) : 0.0;
     double sdot = elastic ? rate(&s, w_rel, zero) : 0.0;
     double tau[3] = {0.0, 0.0, 0.0};
 
@@ -216,9 +225,10 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
   /* N-T: R, Theta from the neck vector; elastic on S */
   {
     const Block* j = o->blk + nj;
-    Quantity r, th, sn;
+    Quantity r = {0}, th, sn;
     double yx[2];
-    nt_bending_deferred(&r, yx, s_vec);
+    int rg = report || o->mus[slot].actuator >= 0;  /* R's gradient: stop and muscle */
+    nt_bending_deferred(rg ? &r : NULL, yx, s_vec);
     int cone = stop_needed(j, &r, yx, report);
     if (cone) {
       double hyx[2];
@@ -226,9 +236,12 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
       cone = cone_needed(j, r.value, hyx, report);
     }
     if (cone) nt_heading(&th, s_vec);
+    if (cone && !rg) nt_bending_deferred(&r, yx, s_vec);
+    rg = rg || cone;
     int elastic = report || j->has_eb;
     if (elastic) nt_elastic(&sn, s_vec, o->s0);
-    double rdot = rate(&r, w_rel, s_dot), sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
+    double rdot = rg ? rate(&r, w_rel, s_dot) : 0.0;
+    double sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
     double ms = 0.0, fp = 0.0, md = 0.0;
     if (cone) {
       bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
@@ -256,9 +269,10 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
   /* N-H: R', Theta' of the neck seen from the head; elastic on S' */
   {
     const Block* j = o->blk + nj + 1;
-    Quantity r, th, sn;
+    Quantity r = {0}, th, sn;
     double yx[2];
-    nh_bending_deferred(&r, yx, h, c1, s_vec);
+    int rg = report || o->mus[slot + 1].actuator >= 0;  /* R's gradient: stop and muscle */
+    nh_bending_deferred(rg ? &r : NULL, yx, h, c1, s_vec);
     int cone = stop_needed(j, &r, yx, report);
     if (cone) {
       double hyx[2];
@@ -266,9 +280,12 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
       cone = cone_needed(j, r.value, hyx, report);
     }
     if (cone) nh_heading(&th, h, c1, s_vec);
+    if (cone && !rg) nh_bending_deferred(&r, yx, h, c1, s_vec);
+    rg = rg || cone;
     int elastic = report || j->has_eb;
     if (elastic) nh_elastic(&sn, h, c1, s_vec, o->c0);
-    double rdot = rate(&r, w_rel, s_dot), sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
+    double rdot = rg ? rate(&r, w_rel, s_dot) : 0.0;
+    double sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
     double ms = 0.0, fp = 0.0, md = 0.0;
     if (cone) {
       bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);

@@ -76,6 +76,7 @@ static void angle_between_deferred(Quantity* q, double yx[2], const double* p, c
   double s = sqrt(dot3(cr, cr));
   yx[0] = s;
   yx[1] = dot3(p, v);
+  if (!q) return;
   if (s > TINY) {
     for (int k = 0; k < 3; k++) q->g[k] = -cr[k] / s;
   } else {
@@ -155,12 +156,13 @@ void heading(Quantity* q, const double a[3][3], const double b[3][3], double ta,
 void twist_deferred(Quantity* q, double yx[2], const double a[3][3], const double b[3][3]) {
   double nn = dot3(b[0], a[1]);
   double dd = dot3(b[0], a[0]);
+  yx[0] = nn;
+  yx[1] = dd;
+  if (!q) return;
   double c1[3], c0[3];
   cross3(c1, a[1], b[0]);
   cross3(c0, a[0], b[0]);
   atan2_grad(q->g, nn, dd, c1, c0);
-  yx[0] = nn;
-  yx[1] = dd;
   zero3(q->gs);
 }
 
@@ -193,6 +195,9 @@ void nt_bending(Quantity* q, const double* s) {
 void nt_bending_deferred(Quantity* q, double yx[2], const double* s) {
   double x = s[0], y = s[1], z = s[2];
   double rho = hypot(x, y);
+  yx[0] = rho;
+  yx[1] = -z;
+  if (!q) return;
   double l2 = dot3(s, s);
   zero3(q->g);
   if (rho > TINY) {
@@ -202,8 +207,6 @@ void nt_bending_deferred(Quantity* q, double yx[2], const double* s) {
   } else {
     zero3(q->gs);
   }
-  yx[0] = rho;
-  yx[1] = -z;
 }
 
 void nt_heading(Quantity* q, const double* s) {
@@ -273,6 +276,11 @@ static void head_angle_deferred(Quantity* q, double yx[2], const double* p,
   double g[3], gs[3], cr[3];
   double length = norm3(s);
   double cosv = head_dot_neck(cr, gs, p, c1, s) / length;
+  if (!q) {
+    yx[0] = norm3(cr) / length;
+    yx[1] = cosv;
+    return;
+  }
   for (int k = 0; k < 3; k++) {
     g[k] = cr[k] / length;
     gs[k] = gs[k] / length - cosv * s[k] / (length * length);
@@ -335,6 +343,7 @@ void nh_elastic(Quantity* q, const double h[3][3], const double c1[3][3], const 
 void head_twist_deferred(Quantity* q, double yx[2], const double h[3][3],
                          const double c1[3][3]) {
   twist_deferred(q, yx, c1, h);
+  if (!q) return;
   for (int i = 0; i < 3; i++) q->g[i] = -q->g[i];
 }
 

@@ -38,7 +38,8 @@ void elastic_bending(Quantity* q, const double a[3][3], const double b[3][3],
 /* The bending angles R with the value deferred: g, gs, and in yx the arguments of its atan2
  * (y >= 0, x): q->value is atan2(yx[0], yx[1]) (bending, nt_bending and nh_bending do just
  * that). evaluate.c skips the atan2 where only the bending stop needs R and R is surely inside
- * the stop cone (inside_cone), and likewise for the twists (inside_twist). */
+ * the stop cone (inside_cone), and likewise for the twists (inside_twist). q NULL: yx alone
+ * (the same yx), no gradient. */
 void bending_deferred(Quantity* q, double yx[2], const double a[3][3], const double b[3][3]);
 void nt_bending_deferred(Quantity* q, double yx[2], const double* s);
 void nh_bending_deferred(Quantity* q, double yx[2], const double h[3][3], const double c1[3][3],
