@@ -68,16 +68,19 @@ static void add_pair(mjtNum* qfrc, const mjtNum* cdof, const int* dofs, const in
  * when it has no nonzero coefficient or R is surely inside the stop cone whatever Theta
  * (laws.c inside_cone), and no sensor reports R and Theta; then the stop adds exactly nothing
  * (bending_stop gives 0 moments) and neither R's atan2 nor Theta (a heading with its atan2, the
- * cone's sin and cos) is computed. Otherwise R's value is set. */
-static int stop_needed(const Block* j, Quantity* r, const double yx[2], const mjtNum* report) {
-  if (!report && (!j->has_sb || inside_cone(j, yx[0], yx[1]))) return 0;
-  r->value = atan2(yx[0], yx[1]);
-  return 1;
+ * cone's sin and cos) is computed. */
+static int stop_needed(const Block* j, const double yx[2], const mjtNum* report) {
+  return report || (j->has_sb && !inside_cone(j, yx[0], yx[1]));
 }
 
-/* Once R is known: whether the stop is needed at the heading whose atan2 arguments are hyx */
-static int cone_needed(const Block* j, double r, const double hyx[2], const mjtNum* report) {
-  return report || !inside_cone_at(j, r, hyx[0], hyx[1]);
+/* Then, at the heading whose atan2 arguments are hyx: not when R is surely inside the cone at
+ * that heading, tried first with y / x >= atan2(y, x) (x > 0), then with R itself. R's value
+ * is set where the stop is needed. */
+static int cone_needed(const Block* j, Quantity* r, const double yx[2], const double hyx[2],
+                       const mjtNum* report) {
+  if (!report && yx[1] > 0.0 && inside_cone_at(j, yx[0] / yx[1], hyx[0], hyx[1])) return 0;
+  r->value = atan2(yx[0], yx[1]);
+  return report || !inside_cone_at(j, r->value, hyx[0], hyx[1]);
 }
 
 /* The same for the twist stop at psi; psi's value is set where the twist stop or the elastic
@@ -146,11 +149,11 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     double yx[2], pyx[2];
     int rg = report || o->mus[2 * i].actuator >= 0;
     bending_deferred(rg ? &r : NULL, yx, a, b);
-    int cone = stop_needed(j, &r, yx, report);
+    int cone = stop_needed(j, yx, report);
     if (cone) {
       double hyx[2];
       heading_args(hyx, a, b, o->offset[i], o->length[i], o->offset[i + 1]);
-      cone = cone_needed(j, r.value, hyx, report);
+      cone = cone_needed(j, &r, yx, hyx, report);
     }
     if (cone) heading(&th, a, b, o->offset[i], o->length[i], o->offset[i + 1]);
     if (cone && !rg) bending_deferred(&r, yx, a, b);
@@ -229,11 +232,11 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     double yx[2];
     int rg = report || o->mus[slot].actuator >= 0;  /* R's gradient: stop and muscle */
     nt_bending_deferred(rg ? &r : NULL, yx, s_vec);
-    int cone = stop_needed(j, &r, yx, report);
+    int cone = stop_needed(j, yx, report);
     if (cone) {
       double hyx[2];
       nt_heading_args(hyx, s_vec);
-      cone = cone_needed(j, r.value, hyx, report);
+      cone = cone_needed(j, &r, yx, hyx, report);
     }
     if (cone) nt_heading(&th, s_vec);
     if (cone && !rg) nt_bending_deferred(&r, yx, s_vec);
@@ -273,11 +276,11 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     double yx[2];
     int rg = report || o->mus[slot + 1].actuator >= 0;  /* R's gradient: stop and muscle */
     nh_bending_deferred(rg ? &r : NULL, yx, h, c1, s_vec);
-    int cone = stop_needed(j, &r, yx, report);
+    int cone = stop_needed(j, yx, report);
     if (cone) {
       double hyx[2];
       nh_heading_args(hyx, h, c1, s_vec);
-      cone = cone_needed(j, r.value, hyx, report);
+      cone = cone_needed(j, &r, yx, hyx, report);
     }
     if (cone) nh_heading(&th, h, c1, s_vec);
     if (cone && !rg) nh_bending_deferred(&r, yx, h, c1, s_vec);
