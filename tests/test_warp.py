@@ -28,33 +28,13 @@ wp = pytest.importorskip("warp", reason="warp-lang is not installed (the test ex
 pytest.importorskip("mujoco_warp", reason="mujoco-warp is not installed (the test extra has it)")
 wp.config.quiet = True
 
+from test_plugin import loaded  # the default occupant with every law on
+
 from vom_mj.laws.warp_params import Unsupported, WarpLaws
 from vom_mj.sim.warp_path import WarpBatch, install_cpu
 
 RTOL = 1e-10
 DEVICE = "cpu"
-
-
-def loaded(legs: bool = False) -> params.Occupant:
-    """Every law on: linear, quadratic and cubic stop, elastic and Kelvin terms, every Maxwell
-    element tensed (as tests/test_plugin.py)."""
-    occ = params.default_occupant(legs=legs)
-    for b in occ.joints + [occ.nt, occ.nh, occ.ht]:
-        for attr in ("stop_bending_k", "stop_twist_k", "elastic_bending_k", "elastic_twist_k"):
-            base = getattr(b, attr)[0] or 100.0
-            setattr(b, attr, [base, 2.0 * base, 4.0 * base])
-        for attr in ("stop_bending_c", "stop_twist_c", "elastic_bending_c", "elastic_twist_c"):
-            base = getattr(b, attr)[0] or 0.5
-            setattr(b, attr, [base, 0.1 * base, 0.01 * base])
-        for attr in ("stop_front", "stop_back", "stop_side", "stop_twist"):
-            if getattr(b, attr) == 0.0:
-                setattr(b, attr, 0.2)
-        for mu in (b.muscle_bending, b.muscle_twist):
-            mu.a1, mu.a2, mu.a3, mu.level = 0.74, 9.55, 8.77, 20.0
-    occ.neck.k = [occ.neck.k[0], 1.5e7, 1e9]
-    occ.neck.c = [occ.neck.c[0], 60.0, 6.0]
-    occ.neck.muscle.level = 500.0
-    return occ.validate()
 
 
 def varied(occ: params.Occupant, rng) -> params.Occupant:
