@@ -6,7 +6,7 @@ measured one (rating.py), the NBDL validation runs and their report (`vom valida
 docs/validation-nbdl.md), and the calibration of occupant parameters to measured cases
 (`vom calibrate`).
 
-Modules (each imports only those above it): rating.py (ISO/TS 18571: corridor, phase, DTW
+Modules (each imports only those above it): staging.py (running cases into a staged output folder; JSON-safe summaries), rating.py (ISO/TS 18571: corridor, phase, DTW
 magnitude, slope and overall scores with the standard's parameters; held sub-score by sub-score
 to objective-rating-metrics 1.3, tests/test_rating.py), nbdl.py (the NBDL data and derived
 channels, the table of compared channels with the one axis conversion from Bowman's to the

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,8 +17,8 @@ import numpy as np
 
 from . import nbdl
 from .sled_command import nbdl_sled_command
-
-_ESTIMATE_BYTES = 8 * 2**20
+from .staging import plain as _plain
+from .staging import run_staged
 
 
 @dataclass
@@ -207,35 +206,12 @@ def write_outputs(folder: Path, runs: list[CaseRun], plots: bool = True) -> dict
     return summary
 
 
-def _plain(obj):
-    if isinstance(obj, dict):
-        return {k: _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
-
 def validate_nbdl(out, cases=tuple(nbdl.CASES), sets=(), runner=run_case, echo=None,
                   plots: bool = True) -> dict:
     """Run the cases and write the outputs to `out` (refused, before anything runs, when it is
     not a new, empty or earlier vom-mj output folder: vom_mj.report.outputs); the summary."""
-    from ..report import outputs
-
-    target = outputs.check_target(out, "dir", _ESTIMATE_BYTES)
-    with outputs.staged_dir(target, _ESTIMATE_BYTES, kind="validate-nbdl", checked=target) as tmp:
-        runs = [runner(case, sets, echo) for case in cases]
-        try:
-            summary = write_outputs(tmp, runs, plots=plots)
-        except ValueError as exc:   # a run too short for the interval, a signal not finite
-            from ..crash.scenario import ScenarioError
-
-            raise ScenarioError(str(exc)) from None
-    summary["out"] = str(target)
-    return summary
+    return run_staged(out, "validate-nbdl", lambda: [runner(case, sets, echo) for case in cases],
+                      write_outputs, plots)
 
 
 def summary_lines(summary: dict) -> list[str]:

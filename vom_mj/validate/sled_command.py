@@ -17,8 +17,8 @@ import click
 import numpy as np
 
 from . import nbdl, nbdl_sled
+from .staging import plain, run_staged
 
-_ESTIMATE_BYTES = 8 * 2**20
 COLUMNS = ("case", "channel", "unit", "corridor", "phase", "magnitude", "slope", "overall",
            "grade", "shift_ms", "model_peak", "model_peak_ms", "mean_peak", "mean_peak_ms",
            "band_peak_lo", "band_peak_hi", "peak_in_band", "peak_error_pct", "peak_dt_ms",
@@ -102,18 +102,6 @@ def plot_case(path: Path, run, data: dict, results, label: str = "VOM") -> None:
     plt.close(fig)
 
 
-def plain(obj):
-    """A JSON-safe copy (numpy numbers to floats, non-finite to None)."""
-    if isinstance(obj, dict):
-        return {k: plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [plain(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
-
 
 def write_outputs(folder: Path, runs, plots: bool = True) -> dict:
     """Every file into `folder`; the summary dict."""
@@ -155,20 +143,9 @@ def validate_sled(out, cases=tuple(nbdl_sled.CASES), sets=(), echo=None,
                   plots: bool = True) -> dict:
     """Run the cases and write the outputs to `out` (refused before anything runs when it is
     not a new, empty or earlier vom-mj output folder); the summary."""
-    from ..report import outputs
-
-    target = outputs.check_target(out, "dir", _ESTIMATE_BYTES)
-    with outputs.staged_dir(target, _ESTIMATE_BYTES, kind="validate-nbdl-sled",
-                            checked=target) as tmp:
-        runs = [nbdl_sled.run_case(case, sets, echo, belts=True) for case in cases]
-        try:
-            summary = write_outputs(tmp, runs, plots=plots)
-        except ValueError as exc:   # a run too short for the interval
-            from ..crash.scenario import ScenarioError
-
-            raise ScenarioError(str(exc)) from None
-    summary["out"] = str(target)
-    return summary
+    return run_staged(out, "validate-nbdl-sled",
+                      lambda: [nbdl_sled.run_case(case, sets, echo, belts=True) for case in cases],
+                      write_outputs, plots)
 
 
 def summary_lines(summary: dict) -> list[str]:
