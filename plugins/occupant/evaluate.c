@@ -108,6 +108,42 @@ static void fill(mjtNum* report, int block, const double* mom, int nmom, const d
   memcpy(b + MOM_SLOTS + VAL_SLOTS, rt, sizeof(double) * (size_t)nrate);
 }
 
+/* The laws of a neck bending joint (N-T or N-H, Laws.evaluate's bending_joint) once its
+ * quantities are computed: the stop cone on (R, Theta) where `cone`, the elastic law on S where
+ * `elastic`, the muscle on R (slot), their generalized force into tau, fs and the report row
+ * `block`; adds the dissipated power (W) to *power in the order Laws.evaluate adds it. R's
+ * rate only where `rg` (a law uses it). */
+static void neck_bending_laws(const Occupant* o, const Block* j, const mjtNum* act, int slot,
+                              int block, const Quantity* r, const Quantity* th,
+                              const Quantity* sn, int rg, int cone, int elastic,
+                              const double* w_rel, const double* s_dot, double* tau, double* fs,
+                              mjtNum* rates, mjtNum* report, double* power) {
+  double rdot = rg ? rate(r, w_rel, s_dot) : 0.0;
+  double sdot = elastic ? rate(sn, w_rel, s_dot) : 0.0;
+  double ms = 0.0, fp = 0.0, md = 0.0;
+  if (cone) {
+    bending_stop(r->value, th->value, rdot, j, &ms, &fp, &md);
+    add_q(tau, fs, r, ms + md);
+    add_q(tau, fs, th, -ms * fp);
+    *power += -md * rdot;
+  }
+  double es = 0.0, ed = 0.0;
+  if (elastic) {
+    es = spring(j->ebk, sn->value);
+    ed = damper(j->ebc, sdot);
+    add_q(tau, fs, sn, es + ed);
+    *power += -ed * sdot;
+  }
+  double f = muscle(o, act, slot, rdot, rates, power);
+  add_q(tau, fs, r, f);
+  if (report) {
+    const double mom[] = {ms + md, es + ed, f};
+    const double val[] = {r->value, th->value, sn->value};
+    const double rt[] = {rdot, rate(th, w_rel, s_dot), sdot};
+    fill(report, block, mom, 3, val, 3, rt, 3);
+  }
+}
+
 double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum* qfrc,
                          mjtNum* rates, mjtNum* report) {
   int nv = m->nv, nb = o->nbody, nj = o->n - 1;
@@ -243,30 +279,8 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     rg = rg || cone;
     int elastic = report || j->has_eb;
     if (elastic) nt_elastic(&sn, s_vec, o->s0);
-    double rdot = rg ? rate(&r, w_rel, s_dot) : 0.0;
-    double sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
-    double ms = 0.0, fp = 0.0, md = 0.0;
-    if (cone) {
-      bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
-      add_q(tau, fs, &r, ms + md);
-      add_q(tau, fs, &th, -ms * fp);
-      power += -md * rdot;
-    }
-    double es = 0.0, ed = 0.0;
-    if (elastic) {
-      es = spring(j->ebk, sn.value);
-      ed = damper(j->ebc, sdot);
-      add_q(tau, fs, &sn, es + ed);
-      power += -ed * sdot;
-    }
-    double f = muscle(o, act, slot, rdot, rates, &power);
-    add_q(tau, fs, &r, f);
-    if (report) {
-      const double mom[] = {ms + md, es + ed, f};
-      const double val[] = {r.value, th.value, sn.value};
-      const double rt[] = {rdot, rate(&th, w_rel, s_dot), sdot};
-      fill(report, nj, mom, 3, val, 3, rt, 3);
-    }
+    neck_bending_laws(o, j, act, slot, nj, &r, &th, &sn, rg, cone, elastic, w_rel, s_dot, tau,
+                      fs, rates, report, &power);
   }
 
   /* N-H: R', Theta' of the neck seen from the head; elastic on S' */
@@ -287,30 +301,8 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     rg = rg || cone;
     int elastic = report || j->has_eb;
     if (elastic) nh_elastic(&sn, h, c1, s_vec, o->c0);
-    double rdot = rg ? rate(&r, w_rel, s_dot) : 0.0;
-    double sdot = elastic ? rate(&sn, w_rel, s_dot) : 0.0;
-    double ms = 0.0, fp = 0.0, md = 0.0;
-    if (cone) {
-      bending_stop(r.value, th.value, rdot, j, &ms, &fp, &md);
-      add_q(tau, fs, &r, ms + md);
-      add_q(tau, fs, &th, -ms * fp);
-      power += -md * rdot;
-    }
-    double es = 0.0, ed = 0.0;
-    if (elastic) {
-      es = spring(j->ebk, sn.value);
-      ed = damper(j->ebc, sdot);
-      add_q(tau, fs, &sn, es + ed);
-      power += -ed * sdot;
-    }
-    double f = muscle(o, act, slot + 1, rdot, rates, &power);
-    add_q(tau, fs, &r, f);
-    if (report) {
-      const double mom[] = {ms + md, es + ed, f};
-      const double val[] = {r.value, th.value, sn.value};
-      const double rt[] = {rdot, rate(&th, w_rel, s_dot), sdot};
-      fill(report, nj + 1, mom, 3, val, 3, rt, 3);
-    }
+    neck_bending_laws(o, j, act, slot + 1, nj + 1, &r, &th, &sn, rg, cone, elastic, w_rel,
+                      s_dot, tau, fs, rates, report, &power);
   }
 
   /* H-T: head twist relative to the chest */
