@@ -214,10 +214,10 @@ class ChannelResult:
 
 
 def compare(case: str, data: dict, t_model: np.ndarray, model: dict,
-            interval: tuple[float, float] = INTERVAL) -> list[ChannelResult]:
-    """Every channel of one case: `t_model` is the model's time on the data's base (model time
-    plus the offset), `model` its channels (model_channels). The interval is cut to the span
-    both cover; ValueError when they do not overlap by 20 ms."""
+            interval: tuple[float, float] = INTERVAL, channels=None) -> list[ChannelResult]:
+    """Every channel of one case (`channels`, default CHANNELS): `t_model` is the model's time
+    on the data's base (model time plus the offset), `model` its channels (model_channels).
+    The interval is cut to the span both cover; ValueError when they do not overlap by 20 ms."""
     t_data = data["t_ms"] * 1e-3
     lo = max(interval[0], t_data[0], t_model[0])
     hi = min(interval[1], t_data[-1], t_model[-1])
@@ -226,7 +226,7 @@ def compare(case: str, data: dict, t_model: np.ndarray, model: dict,
                          f"{t_model[-1] * 1e3:.4g} ms) does not cover the evaluation interval "
                          f"{interval[0] * 1e3:.4g}-{interval[1] * 1e3:.4g} ms")
     out = []
-    for ch in CHANNELS:
+    for ch in CHANNELS if channels is None else channels:
         mean, low, high = band(data, ch)
         y = in_data_axes(model, ch)
         r = rating.rate_signals(t_data, mean, t_model, y, lo, hi)

@@ -24,13 +24,12 @@ nbdl.INTERVAL (data time 50-250 ms).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
 
-from . import nbdl, rating
+from . import nbdl
 
 CASES = {"8g": "nbdl-8g-sled", "12g": "nbdl-12g-sled"}    # case -> scenario name
 DEG = nbdl.DEG
@@ -172,25 +171,7 @@ def compare(case: str, data: dict, t_model: np.ndarray, model: dict,
     """Every channel of `channels` of one case, as nbdl.compare: t_model on the data's time
     base, model its channels (Bowman, SI; converted by nbdl.in_data_axes); the interval cut to
     the span both cover; ValueError when they overlap by less than 20 ms."""
-    t_data = data["t_ms"] * 1e-3
-    lo = max(interval[0], t_data[0], t_model[0])
-    hi = min(interval[1], t_data[-1], t_model[-1])
-    if hi - lo < 0.02:
-        raise ValueError(f"NBDL {case}: the model's run (data time {t_model[0] * 1e3:.4g}-"
-                         f"{t_model[-1] * 1e3:.4g} ms) does not cover the evaluation interval "
-                         f"{interval[0] * 1e3:.4g}-{interval[1] * 1e3:.4g} ms")
-    out = []
-    for ch in channels:
-        mean, low, high = nbdl.band(data, ch)
-        y = nbdl.in_data_axes(model, ch)
-        r = rating.rate_signals(t_data, mean, t_model, y, lo, hi)
-        mp = nbdl.peak(t_data, mean, lo, hi)
-        sign = math.copysign(1.0, mp.value)
-        edges = sorted((nbdl.peak(t_data, low, lo, hi, sign).value,
-                        nbdl.peak(t_data, high, lo, hi, sign).value))
-        out.append(nbdl.ChannelResult(case, ch, r, nbdl.peak(t_model, y, lo, hi, sign), mp,
-                                      (edges[0], edges[1]), (lo, hi)))
-    return out
+    return nbdl.compare(case, data, t_model, model, interval, channels)
 
 
 def check_targets(results: list[nbdl.ChannelResult]) -> list[dict]:
