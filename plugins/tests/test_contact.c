@@ -92,60 +92,9 @@ static void test_determinism(const mjModel* m) {
 
 /* (2) finite differences leave the state alone */
 static void test_fd(const mjModel* rk4) {
-  static const int integrators[] = {mjINT_EULER, mjINT_IMPLICITFAST, mjINT_IMPLICIT};
-  static const char* const names[] = {"Euler", "implicitfast", "implicit"};
-  mjModel* m = mj_copyModel(NULL, rk4);
-  CHECK(m != NULL, "mj_copyModel failed");
-  int nx = 2 * m->nv + m->na, nu = m->nu, ns = m->nsensordata;
-  mjtNum* A = (mjtNum*)calloc((size_t)(nx * nx), sizeof(mjtNum));
-  mjtNum* B = (mjtNum*)calloc((size_t)(nx * nu) + 1, sizeof(mjtNum));
-  mjtNum* C = (mjtNum*)calloc((size_t)(ns * nx) + 1, sizeof(mjtNum));
-  mjtNum* D = (mjtNum*)calloc((size_t)(ns * nu) + 1, sizeof(mjtNum));
-  CHECK(A && B && C && D, "out of memory");
-  g_nwarning = 0;
-  mjData* d = start(rk4);
-  steps(rk4, d, 30);
-  mjData* twin = mj_copyData(NULL, m, d);
-  for (int run = 0; run < 6; run++) {
-    int centred = run % 2;
-    m->opt.integrator = integrators[run / 2];
-    mj_forward(m, d);
-    mjData* before = mj_copyData(NULL, m, d);
-    mjd_transitionFD(m, d, 1e-6, (mjtByte)centred, A, B, C, D);
-    char what[96], name[128];
-    snprintf(what, sizeof(what), "mjd_transitionFD (%s, %s)", names[run / 2],
-             centred ? "centred" : "forward");
-#define UNCHANGED(field, n)                                     \
-    snprintf(name, sizeof(name), "%s changed " #field, what);   \
-    check_same(name, before->field, d->field, (int)(n));
-    UNCHANGED(qpos, m->nq)
-    UNCHANGED(qvel, m->nv)
-    UNCHANGED(act, m->na)
-    UNCHANGED(plugin_state, m->npluginstate)
-#undef UNCHANGED
-    snprintf(name, sizeof(name), "%s changed time", what);
-    check_same(name, &before->time, &d->time, 1);
-    check_finite("A", A, nx * nx);
-    check_finite("B", B, nx * nu);
-    check_finite("C", C, ns * nx);
-    check_finite("D", D, ns * nu);
-    CHECK(any_nonzero(A, nx * nx), "%s: A is all zero", what);
-    CHECK(any_nonzero(C, ns * nx), "%s: C is all zero", what);
-    mj_deleteData(before);
-  }
-  steps(rk4, d, 5);
-  steps(rk4, twin, 5);
-  mj_forward(rk4, d);
-  mj_forward(rk4, twin);
-  check_same_data("stepped after mjd_transitionFD vs an untouched copy", rk4, d, twin);
-  CHECK(g_nwarning == 0, "%d warnings, the last: %s", g_nwarning, g_warning);
-  mj_deleteData(twin);
-  mj_deleteData(d);
-  free(A);
-  free(B);
-  free(C);
-  free(D);
-  mj_deleteModel(m);
+  int nu, ns;
+  int nx = check_fd_leaves_state_alone(rk4, steps, &nu, &ns);
+  (void)nu;
   printf("ok fd: mjd_transitionFD (forward, centred; Euler, implicitfast, implicit) leaves time, "
          "qpos, qvel, act, plugin_state unchanged; A, B, C, D finite (nx %d, nsensordata %d)\n",
          nx, ns);

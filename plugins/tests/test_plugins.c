@@ -102,66 +102,8 @@ static void test_determinism(const mjModel* m) {
 /* (2) finite differences leave the state alone */
 
 static void test_fd(const mjModel* rk4) {
-  /* mjd_transitionFD refuses RK4 (the model's integrator): differentiate the same model under
-   * each integrator it supports; the plugins do not depend on the integrator */
-  static const int integrators[] = {mjINT_EULER, mjINT_IMPLICITFAST, mjINT_IMPLICIT};
-  static const char* const names[] = {"Euler", "implicitfast", "implicit"};
-  mjModel* m = mj_copyModel(NULL, rk4);
-  CHECK(m != NULL, "mj_copyModel failed");
-  int nx = 2 * m->nv + m->na, nu = m->nu, ns = m->nsensordata;
-  mjtNum* A = (mjtNum*)calloc((size_t)(nx * nx), sizeof(mjtNum));
-  mjtNum* B = (mjtNum*)calloc((size_t)(nx * nu) + 1, sizeof(mjtNum));
-  mjtNum* C = (mjtNum*)calloc((size_t)(ns * nx) + 1, sizeof(mjtNum));
-  mjtNum* D = (mjtNum*)calloc((size_t)(ns * nu) + 1, sizeof(mjtNum));
-  CHECK(A && B && C && D, "out of memory");
-  g_nwarning = 0;
-
-  mjData* d = start(rk4);
-  steps(rk4, d, 30);  /* away from the tables' first time (the forcing's initial-state check) */
-  mjData* twin = mj_copyData(NULL, m, d);
-
-  for (int run = 0; run < 6; run++) {
-    int centred = run % 2;
-    m->opt.integrator = integrators[run / 2];
-    mj_forward(m, d);
-    mjData* before = mj_copyData(NULL, m, d);
-    mjd_transitionFD(m, d, 1e-6, (mjtByte)centred, A, B, C, D);
-    char what[96];
-    snprintf(what, sizeof(what), "mjd_transitionFD (%s, %s)", names[run / 2],
-             centred ? "centred" : "forward");
-    char name[128];
-#define UNCHANGED(field, n)                                     \
-    snprintf(name, sizeof(name), "%s changed " #field, what);   \
-    check_same(name, before->field, d->field, (int)(n));
-    UNCHANGED(qpos, m->nq)
-    UNCHANGED(qvel, m->nv)
-    UNCHANGED(act, m->na)
-    UNCHANGED(plugin_state, m->npluginstate)
-#undef UNCHANGED
-    snprintf(name, sizeof(name), "%s changed time", what);
-    check_same(name, &before->time, &d->time, 1);
-    check_finite("A", A, nx * nx);
-    check_finite("B", B, nx * nu);
-    check_finite("C", C, ns * nx);
-    check_finite("D", D, ns * nu);
-    CHECK(any_nonzero(A, nx * nx), "%s: A is all zero", what);
-    CHECK(any_nonzero(C, ns * nx), "%s: C is all zero", what);
-    mj_deleteData(before);
-  }
-
-  /* no trace left in the plugins' caches either: the next steps are those of the twin */
-  steps(rk4, d, 5);
-  steps(rk4, twin, 5);
-  check_same_data("stepped after mjd_transitionFD vs an untouched copy", m, d, twin);
-  CHECK(g_nwarning == 0, "%d warnings, the last: %s", g_nwarning, g_warning);
-
-  mj_deleteData(twin);
-  mj_deleteData(d);
-  free(A);
-  free(B);
-  free(C);
-  free(D);
-  mj_deleteModel(m);
+  int nu, ns;
+  int nx = check_fd_leaves_state_alone(rk4, steps, &nu, &ns);
   printf("ok fd: mjd_transitionFD (forward, centred; Euler, implicitfast, implicit) leaves time, "
          "qpos, qvel, act, plugin_state unchanged; A, B, C, D finite (nx %d, nu %d, "
          "nsensordata %d)\n", nx, nu, ns);
