@@ -63,9 +63,12 @@ def linear_only(occ: params.Occupant) -> params.Occupant:
     return out
 
 
-def randomize(m: mujoco.MjModel, d: mujoco.MjData, rng, spread: float = 0.8) -> None:
+def randomize(m: mujoco.MjModel, d: mujoco.MjData, rng, spread: float = 0.8, s0=None,
+              speed: float = 3.0) -> None:
     """A random state: ball rotations of ~1 rad (deep into most stops), random root pose,
-    neck at 0.8..1.2 l_eq and R up to 80 deg, random velocities and Maxwell forces."""
+    neck at 0.8..1.2 l_eq and R up to 80 deg, random velocities (~speed) and Maxwell forces
+    (positive ones too: the pull-only rule). s0: the model's neck vector at qpos0 (default:
+    the default occupant's)."""
     d.qpos[:] = m.qpos0
     for j in range(m.njnt):
         a = m.jnt_qposadr[j]
@@ -82,8 +85,8 @@ def randomize(m: mujoco.MjModel, d: mujoco.MjData, rng, spread: float = 0.8) -> 
     a = m.jnt_qposadr[jx]
     s = kin.neck_vector(rng.uniform(0.8, 1.2) * 0.1016, rng.uniform(0.0, 1.4),
                         rng.uniform(-np.pi, np.pi))
-    d.qpos[a:a + 3] = s - geometry.geometry(params.default_occupant()).s0
-    d.qvel[:] = rng.normal(size=m.nv) * 3.0
+    d.qpos[a:a + 3] = s - (geometry.geometry(params.default_occupant()).s0 if s0 is None else s0)
+    d.qvel[:] = rng.normal(size=m.nv) * speed
     d.act[:] = rng.normal(size=m.na) * 30.0
 
 

@@ -15,9 +15,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
 
-from vom_mj.laws import kinematics as kin
 from vom_mj.laws import reference as physics
 from vom_mj.model import mjcf
 from vom_mj.occupant import geometry
@@ -28,7 +26,12 @@ wp = pytest.importorskip("warp", reason="warp-lang is not installed (the test ex
 pytest.importorskip("mujoco_warp", reason="mujoco-warp is not installed (the test extra has it)")
 wp.config.quiet = True
 
-from test_plugin import loaded  # the default occupant with every law on
+from test_plugin import (  # the every-law occupant and the random states of the C-path tests
+    linear_only,
+    loaded,
+    randomize,
+    reference_rates,
+)
 
 from vom_mj.laws.warp_params import Unsupported, WarpLaws
 from vom_mj.sim.warp_path import WarpBatch, install_cpu
@@ -55,38 +58,6 @@ def varied(occ: params.Occupant, rng) -> params.Occupant:
     return out.validate()
 
 
-def linear_only(occ: params.Occupant) -> params.Occupant:
-    out = occ.copy()
-    for b in out.joints + [out.nt, out.nh, out.ht]:
-        for attr in ("stop_bending_k", "stop_twist_k", "elastic_bending_k", "elastic_twist_k",
-                     "stop_bending_c", "stop_twist_c", "elastic_bending_c", "elastic_twist_c"):
-            setattr(b, attr, [getattr(b, attr)[0], 0.0, 0.0])
-    out.neck.k = [out.neck.k[0], 0.0, 0.0]
-    out.neck.c = [out.neck.c[0], 0.0, 0.0]
-    return out
-
-
-def randomize(m, d, rng, s0, spread: float = 0.8, speed: float = 3.0) -> None:
-    """Ball rotations of ~spread rad, random root pose, neck at 0.8..1.2 l_eq with R up to 80
-    deg, random velocities and Maxwell forces (positive ones too: the pull-only rule)."""
-    d.qpos[:] = m.qpos0
-    for j in range(m.njnt):
-        a = m.jnt_qposadr[j]
-        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_BALL:
-            x, y, z, w = Rotation.from_rotvec(rng.normal(size=3) * spread).as_quat()
-            d.qpos[a:a + 4] = [w, x, y, z]
-        elif m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
-            x, y, z, w = Rotation.from_rotvec(rng.normal(size=3)).as_quat()
-            d.qpos[a:a + 3] = rng.normal(size=3)
-            d.qpos[a + 3:a + 7] = [w, x, y, z]
-    jx = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "neck_x")
-    a = m.jnt_qposadr[jx]
-    d.qpos[a:a + 3] = kin.neck_vector(rng.uniform(0.8, 1.2) * 0.1016, rng.uniform(0.0, 1.4),
-                                      rng.uniform(-np.pi, np.pi)) - s0
-    d.qvel[:] = rng.normal(size=m.nv) * speed
-    d.act[:] = rng.normal(size=m.na) * 30.0
-
-
 def batch(base: params.Occupant, nworld: int, rng, **kwargs):
     """A model, nworld varied occupants and their elastic references (each from its own random
     state, so the states below are away from S = 0, where the elastic damper's direction is
@@ -97,7 +68,7 @@ def batch(base: params.Occupant, nworld: int, rng, **kwargs):
     refs = []
     for occ in occs:
         d = mujoco.MjData(m)
-        randomize(m, d, rng, s0, spread=0.3)
+        randomize(m, d, rng, spread=0.3, s0=s0)
         refs.append(physics.References.of(m, d, physics.Layout.of(m, occ)))
     return m, s0, occs, refs
 
@@ -106,10 +77,6 @@ def rel(got, want) -> float:
     scale = np.max(np.abs(want))
     assert scale > 0, "reference is zero: the comparison would prove nothing"
     return float(np.max(np.abs(np.asarray(got) - want)) / scale)
-
-
-def reference_rates(ev: physics.Evaluation) -> np.ndarray:
-    return np.append(ev.act_dot, ev.dissipation_rate)
 
 
 @pytest.mark.parametrize("legs, root, root_joint", [(False, 1, "free"), (True, 3, "bowman")])
@@ -123,7 +90,7 @@ def test_float64_laws_equal_reference_at_random_states(legs, root, root_joint):
         datas = []
         for _w in occs:
             d = mujoco.MjData(m)
-            randomize(m, d, rng, s0)
+            randomize(m, d, rng, s0=s0)
             mujoco.mj_forward(m, d)
             datas.append(d)
         qfrc, rates = laws.evaluate(datas)
@@ -146,7 +113,7 @@ def test_float64_comparison_is_sensitive():
     datas = []
     for _ in occs:
         d = mujoco.MjData(m)
-        randomize(m, d, rng, s0)
+        randomize(m, d, rng, s0=s0)
         mujoco.mj_forward(m, d)
         datas.append(d)
     qfrc, _ = laws.evaluate(datas)
@@ -224,7 +191,7 @@ def test_mujoco_warp_callbacks_give_the_reference_forces(warp_worlds):
     datas = []
     for _ in occs:
         d = mujoco.MjData(m)
-        randomize(m, d, rng, s0, spread=0.5, speed=1.0)
+        randomize(m, d, rng, spread=0.5, s0=s0, speed=1.0)
         mujoco.mj_forward(m, d)
         datas.append(d)
     wb.set_state(datas)
