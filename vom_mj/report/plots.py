@@ -40,6 +40,17 @@ def _title(rec: Record, what: str) -> str:
     return f"{what}\n{rec.scenario.title}"
 
 
+def _save(fig, rec: Record, what: str, path: Path) -> list[str]:
+    """Title the figure (what it shows, then the scenario's title), write it to `path` and
+    close it; the file name in a list (what the plot functions return)."""
+    plt = _plt()
+    fig.suptitle(_title(rec, what), fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return [Path(path).name]
+
+
 def _three(rec, path, vom_keys, cmp_keys, ylabel, what, vom_label="VOM", cmp_label="comparison"):
     plt = _plt()
     t = rec.res["time"] * 1e3
@@ -54,10 +65,7 @@ def _three(rec, path, vom_keys, cmp_keys, ylabel, what, vom_label="VOM", cmp_lab
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
     axes[-1].set_xlabel("time (ms)")
-    fig.suptitle(_title(rec, what), fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _save(fig, rec, what, path)
 
 
 def plot_head(rec, out: Path) -> list[str]:
@@ -110,11 +118,8 @@ def plot_joint_paths(rec, out: Path) -> list[str]:
         ax.set_xticks(np.radians([0, 90, 180, 270]), ["front", "right", "back", "left"])
         if k == 1:
             ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(-0.25, -0.2))
-    fig.suptitle(_title(rec, "Joint bending paths inside their stop ellipses"), fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / "joint_paths.png", dpi=110)
-    plt.close(fig)
-    return ["joint_paths.png"]
+    return _save(fig, rec, "Joint bending paths inside their stop ellipses",
+                 out / "joint_paths.png")
 
 
 def plot_moments(rec, out: Path) -> list[str]:
@@ -142,11 +147,8 @@ def plot_moments(rec, out: Path) -> list[str]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     axes[-1].set_xlabel("time (ms)")
-    fig.suptitle(_title(rec, "Joint moments per law (peaks from every step)"), fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / "moments.png", dpi=110)
-    plt.close(fig)
-    return ["moments.png"]
+    return _save(fig, rec, "Joint moments per law (peaks from every step)",
+                 out / "moments.png")
 
 
 def plot_neck(rec, out: Path) -> list[str]:
@@ -164,12 +166,8 @@ def plot_neck(rec, out: Path) -> list[str]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[1].set_xlabel("time (ms)")
-    fig.suptitle(_title(rec, "Neck length and force (the comparison neck does not stretch)"),
-                 fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / "neck.png", dpi=110)
-    plt.close(fig)
-    return ["neck.png"]
+    return _save(fig, rec, "Neck length and force (the comparison neck does not stretch)",
+                 out / "neck.png")
 
 
 def plot_head_kinematics(rec, out: Path) -> list[str]:
@@ -191,12 +189,8 @@ def plot_head_kinematics(rec, out: Path) -> list[str]:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     axes[1].set_xlabel("time (ms)")
-    fig.suptitle(_title(rec, "Head angular velocity and acceleration (body axes i, j, k)"),
-                 fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / "head_kinematics.png", dpi=110)
-    plt.close(fig)
-    return ["head_kinematics.png"]
+    return _save(fig, rec, "Head angular velocity and acceleration (body axes i, j, k)",
+                 out / "head_kinematics.png")
 
 
 def _plane(camera: str) -> tuple[int, int, str, str]:
@@ -329,10 +323,6 @@ def plot_sticks(rec, out: Path, frames: int = 11) -> list[str]:
     relative = ("the vehicle's origin; interior and belts in grey"
                 if getattr(rec.sim, "vehicle", None) is not None
                 else "the forced element's mass centre")
-    fig.suptitle(_title(rec, f"Stick-figure time history (positions relative to {relative})"),
-                 fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out / "stick_figure.png", dpi=110)
-    plt.close(fig)
-    return ["stick_figure.png"]
+    return _save(fig, rec, f"Stick-figure time history (positions relative to {relative})",
+                 out / "stick_figure.png")
 
