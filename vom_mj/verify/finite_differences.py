@@ -170,18 +170,22 @@ def _potential_check(law: str, key: str, joints, path: str) -> Check:
     return Check(err if ok else math.inf, 1e-6, detail)
 
 
-for _row, (_law, _key, _joints) in POTENTIAL_LAWS.items():
-    def _make(law=_law, key=_key, joints=_joints):
-        def check(path: str = "reference") -> Check:
-            return _potential_check(law, key, joints, path)
+def _register(table: dict, run, doc) -> None:
+    """One problem per row of `table` ({row: (law, quantity, joints)}): run(law, quantity,
+    joints, path) -> Check, its docstring doc(law, quantity, joints)."""
+    for row, (law, qty, joints) in table.items():
+        def check(path: str = "reference", law=law, qty=qty, joints=joints) -> Check:
+            return run(law, qty, joints, path)
 
-        check.__doc__ = (f"Generalized force of the {law.replace('_', ' ')} law (linear, quadratic "
-                         f"and cubic terms) against central differences of its potential along "
-                         f"random directions at {FD_STATES} random states; one row per law, every "
-                         f"joint where it acts ({', '.join(joints)}). No integration.")
-        return check
+        check.__doc__ = doc(law, qty, joints)
+        problem(row)(check)
 
-    problem(_row)(_make())
+
+_register(POTENTIAL_LAWS, _potential_check, lambda law, key, joints: (
+    f"Generalized force of the {law.replace('_', ' ')} law (linear, quadratic and cubic terms) "
+    f"against central differences of its potential along random directions at {FD_STATES} "
+    f"random states; one row per law, every joint where it acts ({', '.join(joints)}). No "
+    "integration."))
 
 
 DAMPER_LAWS = {
@@ -247,18 +251,10 @@ def _damper_check(law: str, quantity: str, joints, path: str) -> Check:
     return Check(err if ok else math.inf, 1e-6, detail)
 
 
-for _row, (_law, _qty, _joints) in DAMPER_LAWS.items():
-    def _make(law=_law, qty=_qty, joints=_joints):
-        def check(path: str = "reference") -> Check:
-            return _damper_check(law, qty, joints, path)
-
-        check.__doc__ = (f"Power of the {law.replace('_', ' ')} (linear, quadratic and cubic "
-                         f"terms): Q.qvel equals the damper law applied to the finite-difference "
-                         f"rate of its quantity ({qty}) and equals -dissipation rate, at "
-                         f"{FD_STATES} random states ({', '.join(joints)}). No integration.")
-        return check
-
-    problem(_row)(_make())
+_register(DAMPER_LAWS, _damper_check, lambda law, qty, joints: (
+    f"Power of the {law.replace('_', ' ')} (linear, quadratic and cubic terms): Q.qvel equals "
+    f"the damper law applied to the finite-difference rate of its quantity ({qty}) and equals "
+    f"-dissipation rate, at {FD_STATES} random states ({', '.join(joints)}). No integration."))
 
 
 MUSCLE_QUANTITY = {"nt_bending": ("nt", "R"), "nh_bending": ("nh", "R"), "ht_twist": ("ht", "psi"),
