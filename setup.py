@@ -32,7 +32,8 @@ LIBRARY = "libvom_joints.so"
 # its header, and one registration file (register.c, the library's mjPLUGIN_LIB_INIT).
 SOURCES = [
     "plugins/register.c",
-    "plugins/occupant/occupant.c",  # vom.occupant: config, actuator and sensor binding, callbacks
+    "plugins/occupant/occupant.c",  # vom.occupant: the callbacks and registration
+    "plugins/occupant/config.c",  # its config, actuator and sensor binding
     "plugins/occupant/evaluate.c",  # the laws over the occupant at one state
     "plugins/occupant/laws.c",  # the joint moment laws
     "plugins/occupant/quantities.c",  # the joint quantities with their gradients
@@ -44,6 +45,7 @@ SOURCES = [
 ]
 HEADERS = [
     "plugins/occupant/occupant.h",
+    "plugins/occupant/config.h",
     "plugins/occupant/evaluate.h",
     "plugins/occupant/laws.h",
     "plugins/occupant/quantities.h",
