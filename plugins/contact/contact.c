@@ -96,19 +96,12 @@ static int pair_count(const mjModel* m, int instance) {
   return word(mj_getPluginConfig(m, instance, "names"), -1, NULL, 0);
 }
 
-/* `width` numbers per pair of attribute `key` into a new array (arrays.c's read_array, its
- * messages given this plugin's name) */
+/* `width` numbers per pair of attribute `key` into a new array (arrays.c's read_array) */
 static double* per_pair(const mjModel* m, int instance, const char* key, int width, int npair,
                         char* err, size_t nerr) {
   double* out = NULL;
   long count = 0;
   if (read_array(m, instance, key, &out, &count, err, nerr)) {
-    const char* theirs = "vom.forcing: ";
-    if (!strncmp(err, theirs, strlen(theirs))) {
-      char rest[512];
-      snprintf(rest, sizeof(rest), "%s", err + strlen(theirs));
-      snprintf(err, nerr, PLUGIN_NAME ": %s", rest);
-    }
     free(out);
     return NULL;
   }

@@ -1,7 +1,7 @@
-/* Number arrays of vom.forcing's config: decimal text, or "base64:" and the base64 of
- * little-endian IEEE-754 doubles (exact, and fast to read for tables of tens of thousands of
- * values; vom_mj/model/plugin.py writes it for arrays longer than 16). Every error names the
- * attribute.
+/* Number arrays of the plugins' config (vom.forcing, vom.contact): decimal text, or "base64:"
+ * and the base64 of little-endian IEEE-754 doubles (exact, and fast to read for tables of tens
+ * of thousands of values; vom_mj/model/plugin.py writes it for arrays longer than 16). Every error names the
+ * attribute and the plugin that reads it.
  */
 
 #include "arrays.h"
@@ -16,9 +16,6 @@
 #include <mujoco/mjplugin.h>
 #include <mujoco/mujoco.h>
 
-#include "forcing.h"
-
-#define PLUGIN_NAME VOM_FORCING_NAME
 
 /* base64 alphabet value of each byte; -1: not in the alphabet */
 static signed char kB64[256];  /* filled once when the library is loaded (base64_init) */
@@ -40,26 +37,26 @@ static int little_endian(void) {
 /* Decode base64 text (no whitespace inside, '=' padding at the end) of little-endian doubles
  * into a new array; returns the number of doubles or -1 (message in err). */
 static long decode_base64(const char* text, double** out, char* err, size_t nerr,
-                          const char* key) {
+                          const char* who, const char* key) {
   size_t len = strlen(text);
   while (len && (text[len - 1] == ' ' || text[len - 1] == '\n' || text[len - 1] == '\t' ||
                  text[len - 1] == '\r')) len--;
   size_t pad = 0;
   while (pad < 2 && len > pad && text[len - 1 - pad] == '=') pad++;
   if (len % 4) {
-    snprintf(err, nerr, PLUGIN_NAME ": config '%s': base64 text of %zu characters is not a "
-             "multiple of 4", key, len);
+    snprintf(err, nerr, "%s: config '%s': base64 text of %zu characters is not a "
+             "multiple of 4", who, key, len);
     return -1;
   }
   size_t nbytes = len / 4 * 3 - pad;
   if (nbytes % 8) {
-    snprintf(err, nerr, PLUGIN_NAME ": config '%s': %zu bytes of base64 data is not a whole "
-             "number of 8-byte doubles", key, nbytes);
+    snprintf(err, nerr, "%s: config '%s': %zu bytes of base64 data is not a whole "
+             "number of 8-byte doubles", who, key, nbytes);
     return -1;
   }
   unsigned char* bytes = (unsigned char*)malloc(len / 4 * 3 + 8);
   if (!bytes) {
-    snprintf(err, nerr, PLUGIN_NAME ": out of memory reading '%s'", key);
+    snprintf(err, nerr, "%s: out of memory reading '%s'", who, key);
     return -1;
   }
   const unsigned char* p = (const unsigned char*)text;
@@ -70,7 +67,7 @@ static long decode_base64(const char* text, double** out, char* err, size_t nerr
       unsigned char ch = p[i + c];
       v[c] = (ch == '=' && i + c >= len - pad) ? 0 : kB64[ch];
       if (v[c] < 0) {
-        snprintf(err, nerr, PLUGIN_NAME ": config '%s': invalid base64 character '%c' at %zu",
+        snprintf(err, nerr, "%s: config '%s': invalid base64 character '%c' at %zu", who,
                  key, ch, i + c);
         free(bytes);
         return -1;
@@ -95,7 +92,7 @@ static long decode_base64(const char* text, double** out, char* err, size_t nerr
   *out = (double*)malloc(sizeof(double) * (size_t)(n + 1));
   if (!*out) {
     free(bytes);
-    snprintf(err, nerr, PLUGIN_NAME ": out of memory reading '%s'", key);
+    snprintf(err, nerr, "%s: out of memory reading '%s'", who, key);
     return -1;
   }
   memcpy(*out, bytes, sizeof(double) * (size_t)n);
@@ -104,7 +101,7 @@ static long decode_base64(const char* text, double** out, char* err, size_t nerr
 }
 
 static long parse_decimal(const char* text, double* out, long cap, char* err, size_t nerr,
-                          const char* key) {
+                          const char* who, const char* key) {
   const char* p = text;
   long got = 0;
   for (;;) {
@@ -113,7 +110,7 @@ static long parse_decimal(const char* text, double* out, long cap, char* err, si
     char* end;
     double v = strtod(p, &end);
     if (end == p) {
-      snprintf(err, nerr, PLUGIN_NAME ": config '%s': not a number at '%.20s'", key, p);
+      snprintf(err, nerr, "%s: config '%s': not a number at '%.20s'", who, key, p);
       return -1;
     }
     if (out && got < cap) out[got] = v;
@@ -127,27 +124,29 @@ static long parse_decimal(const char* text, double* out, long cap, char* err, si
 int read_array(const mjModel* m, int instance, const char* key, double** out, long* count,
                char* err, size_t nerr) {
   const char* text = mj_getPluginConfig(m, instance, key);
+  const mjpPlugin* plugin = mjp_getPluginAtSlot(m->plugin[instance]);
+  const char* who = plugin && plugin->name ? plugin->name : "vom";
   *out = NULL;
   *count = 0;
   if (!text) return 0;
   while (*text == ' ' || *text == '\t' || *text == '\n' || *text == '\r') text++;
   long n;
   if (!strncmp(text, "base64:", 7)) {
-    n = decode_base64(text + 7, out, err, nerr, key);
+    n = decode_base64(text + 7, out, err, nerr, who, key);
     if (n < 0) return -1;
   } else {
-    n = parse_decimal(text, NULL, 0, err, nerr, key);
+    n = parse_decimal(text, NULL, 0, err, nerr, who, key);
     if (n < 0) return -1;
     *out = (double*)malloc(sizeof(double) * (size_t)(n + 1));
     if (!*out) {
-      snprintf(err, nerr, PLUGIN_NAME ": out of memory reading '%s'", key);
+      snprintf(err, nerr, "%s: out of memory reading '%s'", who, key);
       return -1;
     }
-    parse_decimal(text, *out, n, err, nerr, key);
+    parse_decimal(text, *out, n, err, nerr, who, key);
   }
   for (long i = 0; i < n; i++) {
     if (!isfinite((*out)[i])) {
-      snprintf(err, nerr, PLUGIN_NAME ": config '%s'[%ld] = %g: values must be finite", key, i,
+      snprintf(err, nerr, "%s: config '%s'[%ld] = %g: values must be finite", who, key, i,
                (*out)[i]);
       return -1;
     }

@@ -1,4 +1,5 @@
-/* Number arrays of vom.forcing's config: decimal text or base64 of little-endian doubles. */
+/* Number arrays of the plugins' config (vom.forcing, vom.contact): decimal text or base64 of
+ * little-endian doubles; messages name the attribute and the reading plugin. */
 
 #ifndef VOM_FORCING_ARRAYS_H_
 #define VOM_FORCING_ARRAYS_H_
