@@ -16,6 +16,7 @@ from pathlib import Path
 import click
 
 from ...report import outputs
+from . import warp_engine
 from .engines import ENGINES
 from .progress import progress as show_progress
 from .scenarios import is_builtin
@@ -101,7 +102,10 @@ class _Refused(click.ClickException):
               help="Rollout threads per process [default: local, the number of cores; "
               "dask, 1 per worker].")
 @click.option("--engine", type=click.Choice(list(ENGINES)), default="local", show_default=True,
-              help="local: this process; dask: a Dask cluster (a local one unless --scheduler).")
+              help="local: this process; dask: a Dask cluster (a local one unless --scheduler); "
+              "warp: batched worlds on MuJoCo Warp (float32; the free scenario only).")
+@click.option("--device", default=None, metavar="DEVICE",
+              help="Warp device of --engine warp: cpu, or cuda:0 on a GPU [default: cpu].")
 @click.option("--workers", type=click.IntRange(1, 1024), default=2, show_default=True,
               help="Worker processes of the local Dask cluster (--engine dask).")
 @click.option("--scheduler", default=None, help="Address of a running Dask scheduler.")
@@ -114,7 +118,7 @@ class _Refused(click.ClickException):
 @click.option("--limit", type=click.IntRange(min=1), default=None, metavar="N",
               help="Run only the first N cases of the sweep.")
 def sweep_command(spec_file, out, threads, engine, workers, scheduler, path, resume,
-                  limit) -> None:
+                  limit, device) -> None:
     """Run a parameter sweep: one row of inputs and summary outputs per case.
 
     Exit status 0 when every case ran, 1 when some failed (the table is still written, with
@@ -127,6 +131,12 @@ def sweep_command(spec_file, out, threads, engine, workers, scheduler, path, res
     options = {}
     if engine == "dask":
         options = {"workers": workers, "address": scheduler}
+    if device is not None and engine != "warp":
+        raise click.UsageError(f"--device {device}: only --engine warp runs on a Warp device")
+    if engine == "warp":
+        # refused here, before --out is touched (run_warp checks again for library callers)
+        options = {"device": device or "cpu"}
+        warp_engine.check(sweep, path, options["device"])
     if threads is None:
         threads = 1 if engine == "dask" else (os.cpu_count() or 1)
     t0 = time.perf_counter()

@@ -1,5 +1,6 @@
 """Where cases run: chunks of cases on a pool of threads in this process (run_chunk,
-run_local) or on a Dask cluster (run_dask), named in ENGINES; and the process-wide settings
+run_local), on a Dask cluster (run_dask) or as batched worlds on MuJoCo Warp (warp_engine.
+run_warp), named in ENGINES; and the process-wide settings
 they run under (MuJoCo warnings captured per case, the engine's internal timers off)."""
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import mujoco
 from .cases import _warning, run_case
 from .scenarios import scenario_object
 from .spec import Sweep
+from .warp_engine import run_warp
 
 
 @contextlib.contextmanager
@@ -203,4 +205,4 @@ def run_dask(sweep: Sweep, threads: int = 1, path: str = "plugin", address: str 
                 expect += 1
 
 
-ENGINES = {"local": run_local, "dask": run_dask}
+ENGINES = {"local": run_local, "dask": run_dask, "warp": run_warp}

@@ -1,0 +1,186 @@
+"""`vom sweep --engine warp`: a sweep's cases as batched worlds of one model on MuJoCo Warp
+(vom_mj.sim.warp_path.WarpBatch), each summarised into the row the CPU engines write.
+
+Cases are taken in blocks of at most `worlds`; within a block the cases whose occupants build
+the same model (laws.warp_params.structure, the step and the number of steps) run as one
+batch, each world with its own law coefficients, muscle levels, elastic references and start
+(built by the scenario's reference-path setup, as run_case builds a case). Each world's
+trajectory (every step) is then summarised by the CPU engines' own code: its recorded qpos,
+qvel and act are set, row by row, into the case's plugin-path model (the one run_case rolls
+out, with the summary and per-law moment sensors), mj_forward computes the sensors there, and
+cases.summarize makes the row. So the table has the same columns and the same summary; the
+numbers differ from the CPU engines' by MuJoCo Warp's float32 arithmetic (README.md, GPU path).
+
+Refused before any case runs (click.UsageError): scenarios with forced motion (every scenario
+but the built-in `free`: the Warp path has no exact forcing), the reference force path, a
+missing engine plugin library (the summary sensors are computed by it), warp-lang or
+mujoco-warp not installed, and an unknown Warp device.
+"""
+
+from __future__ import annotations
+
+import itertools
+import pickle
+from collections.abc import Iterator, Sequence
+
+import click
+import mujoco
+import numpy as np
+
+from . import cases
+from .scenarios import FULL, FreeRelease, scenario_object
+from .spec import Sweep
+
+MAX_WORLDS = 256   # worlds per batch at most: bounds the recorded trajectories' memory
+
+
+def _forced_coordinates(sweep: Sweep) -> str:
+    """The coordinates a library scenario forces (its first case), for the refusal message."""
+    adapter = scenario_object(sweep.scenario)
+    try:
+        prep = adapter.lib.prepare(adapter.load(sweep.settings(0)), simulation=False)
+        names = list(prep.forcing.prescriptions)
+    except Exception:  # noqa: BLE001 (only the message's detail: any failure names nothing)
+        names = []
+    return f" ({', '.join(names)})" if names else ""
+
+
+def check(sweep: Sweep, path: str = "plugin", device: str = "cpu") -> None:
+    """Refuse, with the reason and what to use instead, a sweep the warp engine cannot run."""
+    adapter = scenario_object(sweep.scenario)
+    if not isinstance(adapter, FreeRelease):
+        raise click.UsageError(
+            f"--engine warp runs unforced scenarios only (free); scenario {sweep.scenario!r} "
+            f"forces the occupant's motion{_forced_coordinates(sweep)}, and the Warp path has "
+            "no exact forcing: use --engine local")
+    if path != "plugin":
+        raise click.UsageError(f"--engine warp with --path {path}: the laws run as Warp "
+                               "kernels (checked against the reference in tests/test_warp.py); "
+                               "the reference path runs on --engine local")
+    from ...model import registration
+
+    if not registration.library_path().exists():
+        raise click.UsageError("--engine warp computes the summary sensors with the engine "
+                               "plugin, whose library is not built (make plugins)")
+    wp = _warp()
+    try:
+        wp.get_device(device)
+    except (RuntimeError, ValueError):
+        have = ", ".join(str(d) for d in wp.get_devices())
+        raise click.UsageError(f"--device {device}: not a Warp device here (there are: "
+                               f"{have})") from None
+
+
+def _warp():
+    """warp, imported quietly (no banner, no kernel-load timings on stderr: the sweep's
+    progress line is the report), or the refusal naming the install."""
+    try:
+        import mujoco_warp  # noqa: F401
+        import warp as wp
+    except ImportError as exc:
+        raise click.UsageError(f"--engine warp needs warp-lang and mujoco-warp ({exc.name} is "
+                               "not installed): pip install 'vom-mj[gpu]'") from None
+    wp.config.quiet = True
+    wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
+    return wp
+
+
+def _key(setup) -> bytes:
+    """What must be equal for two cases to be worlds of one batch: the occupant's model
+    structure (law coefficients blanked), the step and the number of steps."""
+    from ...laws.warp_params import structure
+
+    return pickle.dumps((structure(setup.laws.occ), float(setup.model.opt.timestep),
+                         setup.nstep))
+
+
+def _run_group(sweep: Sweep, group: list[tuple[int, object]], device: str) -> list[dict]:
+    """Rows of the cases of one batch (index, reference-path setup), in that order."""
+    from ...laws.warp_params import Unsupported
+    from ...sim.warp_path import WarpBatch
+
+    first = group[0][1]
+    try:
+        batch = WarpBatch(first.model, [s.laws.occ for _, s in group],
+                          [s.laws.refs for _, s in group], [s.data for _, s in group],
+                          device=device)
+    except Unsupported as exc:
+        raise click.UsageError(f"--engine warp: {exc}: use --engine local") from None
+    traj = batch.run(first.nstep, every=1)
+    return [_row(sweep, i, traj["qpos"][w], traj["qvel"][w], traj["act"][w])
+            for w, (i, _) in enumerate(group)]
+
+
+def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray,
+         act: np.ndarray) -> dict:
+    """Case `index`'s row from its Warp trajectory (one row per step, the start first): the
+    trajectory checked and summarised as run_case does, the sensors computed on the case's
+    plugin-path model by mj_forward at each recorded state (what rollout records at that step).
+
+    The plugin-path setup is this thread's compiled template (cases._setup_case), valid until
+    its next case of the same structure: it is used up here, before the next case's."""
+    setup = cases._setup_case(sweep, index, "plugin")
+    if isinstance(setup, str):
+        return cases._row_failed(sweep, index, setup)
+    m = setup.model
+    m.opt.disableflags |= cases._RUN_FLAGS   # as run_case: changes no number, skips work
+    d = setup.data if setup.data is not None else mujoco.MjData(m)
+    states = np.tile(setup.state, (qpos.shape[0], 1))
+    states[:, 0] = np.arange(qpos.shape[0]) * m.opt.timestep
+    states[:, 1:1 + m.nq] = qpos
+    states[:, 1 + m.nq:1 + m.nq + m.nv] = qvel
+    states[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na] = act
+    try:
+        cases._check_trajectory(m, states)
+        sensors = np.empty((states.shape[0], m.nsensordata))
+        for k, row in enumerate(states):
+            mujoco.mj_setState(m, d, row, FULL)
+            mujoco.mj_forward(m, d)
+            sensors[k] = d.sensordata
+        out = cases.summarize(setup, states, sensors, moments=sweep.moments)
+    except cases.CaseFailed as exc:
+        return cases._row_failed(sweep, index, str(exc))
+    return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out}
+
+
+def _block_rows(sweep: Sweep, block: list[int], device: str) -> Iterator[list[dict]]:
+    """The rows of a block of cases, one batch at a time (the cases that cannot be built
+    first): each list in case order."""
+    failed, groups = [], {}
+    for i in block:
+        setup = cases._setup_case(sweep, i, "reference")
+        if isinstance(setup, str):
+            failed.append(cases._row_failed(sweep, i, setup))
+        else:
+            groups.setdefault(_key(setup), []).append((i, setup))
+    if failed:
+        yield failed
+    for group in groups.values():
+        yield _run_group(sweep, group, device)
+
+
+def run_warp(sweep: Sweep, threads: int = 1, path: str = "plugin",
+             indices: Sequence[int] | None = None, ordered: bool = True, device: str = "cpu",
+             worlds: int = MAX_WORLDS) -> Iterator[list[dict]]:
+    """The cases `indices` (default: all) as batched worlds on MuJoCo Warp's `device` ("cpu",
+    "cuda:0"), at most `worlds` at once (see the module docstring). Refuses at the call,
+    before any case runs, what it cannot run (check). threads: unused (the worlds run on the
+    device, the summaries on this thread).
+
+    ordered: rows come block by block in case order; ordered=False (run_sweep's): each
+    batch's rows as the batch ends."""
+    check(sweep, path, device)
+    if worlds < 1:
+        raise ValueError(f"worlds = {worlds!r}: allowed is an integer >= 1")
+    todo = range(sweep.size) if indices is None else indices
+
+    def rows() -> Iterator[list[dict]]:
+        it = iter(todo)
+        while block := list(itertools.islice(it, worlds)):
+            if ordered:
+                done = [r for part in _block_rows(sweep, block, device) for r in part]
+                yield sorted(done, key=lambda row: block.index(row["case"]))
+            else:
+                yield from _block_rows(sweep, block, device)
+
+    return rows()
