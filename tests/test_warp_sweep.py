@@ -16,6 +16,7 @@ import csv
 import sys
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -100,6 +101,32 @@ def test_warp_table_equals_the_local_engine(tables):
         worst = max(worst, err)
         assert err <= RTOL, (key, a[key], b[key])
     print(f"warp vs local engine: largest difference {worst:.2g} of a column's scale")
+
+
+def test_summary_of_a_trajectory_is_run_cases_row():
+    """The engine's summary (warp_engine._row: the recorded states set into the plugin-path
+    model, the sensors from one-step rollouts) given the local engine's own trajectory gives
+    run_case's row exactly: every difference between the tables is the Warp run's."""
+    from mujoco import rollout
+
+    from vom_mj.crash.sweep import cases, warp_engine
+
+    s = sw.parse_sweep({"scenario": "free", "set": {"duration": 0.02},
+                        "parameters": {"muscle_level": {"values": [0.7]},
+                                       "stop_scale": {"values": [0.6]}}})
+    want = cases.run_case(s, 0)
+    setup = cases._setup_case(s, 0, "plugin")
+    m = setup.model
+    m.opt.disableflags |= cases._RUN_FLAGS
+    states, _ = rollout.rollout(m, mujoco.MjData(m), setup.state[None], nstep=setup.nstep)
+    traj = np.vstack([setup.state[None], states[0]])
+    q, v = traj[:, 1:1 + m.nq], traj[:, 1 + m.nq:1 + m.nq + m.nv]
+    a = traj[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na]
+    got = warp_engine._row(s, 0, q, v, a)
+    assert want["status"] == "ok" and got == want
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4   # the template is as it was
+    # and a trajectory that is not the case's gives another row
+    assert warp_engine._row(s, 0, q, v * 1.01, a) != want
 
 
 def test_the_comparison_is_sensitive(tables):
