@@ -24,7 +24,10 @@ Prints medians of `repeats` runs (each figure says what ran):
    delta-v), and the example sweep examples/sweeps/side-200.toml (200 cases of 150 ms);
 4. RSS after 100 and after `cases` cases of one streamed sweep: the example side sweep
    resampled to `cases` cases (memory must not grow with the number of cases), and that
-   run's throughput.
+   run's throughput;
+5. the GPU path (scripts/bench_warp.py, run as a subprocess): worlds per second, float32
+   accuracy, `vom sweep --engine warp` throughput and the crossover with 2 CPU threads on a
+   CUDA device, or the line saying it did not run where there is none.
 The floors of issue 4 on a 2-core machine: plugin >= 5x reference; one 200 ms crash <= 50 ms;
 >= 40 crashes/s on 2 threads. Other work on the machine slows every figure: the load average
 is printed at the start and the end.
@@ -38,6 +41,7 @@ import dataclasses
 import os
 import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -446,6 +450,11 @@ def main() -> int:
           f"2 threads): after 100 cases {marks['after_100']:.0f} MB, after {cases} cases "
           f"{marks['after_all']:.0f} MB; peak RSS of this process {marks['peak']:.0f} MB; "
           f"that run: {marks['rate']:.1f} crashes/s")
+
+    # 5. The GPU path: measured by scripts/bench_warp.py where there is a CUDA device.
+    print("\n5. GPU path (MuJoCo Warp):", flush=True)
+    subprocess.run([sys.executable, str(Path(__file__).with_name("bench_warp.py"))],
+                   check=False)
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     return 0
 
