@@ -6,7 +6,8 @@ in the same order, same cases, statuses and inputs, and every output within a fl
 tolerance (MuJoCo Warp 4.0.0 is float32 only, so the issue's 1e-8 is out of reach; measured:
 1.1e-6 of each column's scale) that is far below how much the outputs differ between cases,
 so a world run with another world's parameters fails it. Blocks of fewer worlds give the
-same rows. What the engine cannot run is refused before --out is touched. A GPU run is
+same rows. --precision float64 (CPU MuJoCo with the laws as the Warp kernels) gives the local
+table to 1e-8 (measured: 5.6e-16). What the engine cannot run is refused before --out is touched. A GPU run is
 skipped (with the reason) where there is no CUDA device.
 """
 
@@ -23,6 +24,8 @@ from click.testing import CliRunner
 
 from vom_mj.cli import main
 from vom_mj.crash import sweep as sw
+from vom_mj.crash.sweep.command import sweep_identity
+from vom_mj.crash.sweep.table import TableWriter
 from vom_mj.crash.sweep.warp_engine import run_warp
 from vom_mj.model import registration
 
@@ -156,6 +159,48 @@ def test_smaller_blocks_give_the_same_rows(tables, tmp_path):
     assert [r["case"] for r in rows] == [3, 0] and {r["status"] for r in rows} == {"ok"}
 
 
+def test_float64_warp_laws_give_the_local_table_to_1e8(tables, tmp_path):
+    """--precision float64: CPU MuJoCo in float64 with the laws as the Warp kernels (on Warp's
+    CPU device) gives the local engine's table (the C plugin's laws) to 1e-8 of each column's
+    scale, the issue's figure; peak times equal."""
+    spec, local, _ = tables
+    res = CliRunner().invoke(main, ["sweep", str(spec), "--engine", "warp", "--precision",
+                                    "float64", "--out", str(tmp_path / "f64.csv")])
+    assert res.exit_code == 0, res.output
+    rows = read_table(tmp_path / "f64.csv")
+    assert list(rows[0]) == list(local[0]) and [r["status"] for r in rows] == ["ok"] * 4
+    a, b = numeric_columns(local), numeric_columns(rows)
+    worst = 0.0
+    for key in a:
+        assert np.array_equal(np.isnan(a[key]), np.isnan(b[key])), key
+        have = ~np.isnan(a[key])
+        if not have.any():
+            continue
+        diff = np.max(np.abs(a[key][have] - b[key][have]))
+        if key.startswith("t_peak."):
+            assert diff == 0.0, key
+            continue
+        err = max(diff - 1e-15, 0.0) / max(np.max(np.abs(a[key][have])), 1e-300)
+        worst = max(worst, err)
+        assert err <= 1e-8, (key, a[key], b[key])
+    print(f"float64 warp laws vs local engine: largest difference {worst:.2g} of a column's "
+          "scale")
+
+
+def test_resume_does_not_mix_float32_rows_into_a_float64_table(tables, tmp_path):
+    """A journal of the local engine (float64) is not continued by the float32 warp engine."""
+    spec, _, _ = tables
+    out = tmp_path / "t.csv"
+    journal = out.parent / f".{out.name}.partial.jsonl"
+    s = sw.load_sweep(spec)
+    TableWriter(out, identity=sweep_identity(s), total=4).write([sw.run_case(s, 0)])
+    assert journal.exists()   # what an interrupted local run leaves
+    res = CliRunner().invoke(main, ["sweep", str(spec), "--engine", "warp", "--resume",
+                                    "--out", str(out)])
+    assert res.exit_code == 2 and "belongs to a different sweep" in res.output, res.output
+    assert "float32 MuJoCo Warp" in res.output
+
+
 def _refused(args, tmp_path, *words):
     out = tmp_path / "never" / "t.csv"
     res = CliRunner().invoke(main, ["sweep", *args, "--out", str(out)])
@@ -176,14 +221,18 @@ def test_refusals(tmp_path, monkeypatch):
     _refused([str(spec), "--engine", "warp", "--path", "reference"], tmp_path,
              "--path reference", "--engine local")
     _refused([str(spec), "--device", "cpu"], tmp_path, "--device cpu", "--engine warp")
+    _refused([str(spec), "--precision", "float64"], tmp_path, "--precision float64",
+             "--engine warp")
     _refused([str(spec), "--engine", "warp", "--device", "cuda:7"], tmp_path,
              "--device cuda:7", "not a Warp device", "cpu")
     monkeypatch.setitem(sys.modules, "mujoco_warp", None)     # as if not installed
     _refused([str(spec), "--engine", "warp"], tmp_path, "mujoco_warp is not installed",
              "pip install 'vom-mj[gpu]'")
+    monkeypatch.delitem(sys.modules, "mujoco_warp")
     with pytest.raises(ValueError, match="worlds"):
-        monkeypatch.delitem(sys.modules, "mujoco_warp")
         run_warp(sw.load_sweep(spec), worlds=0)
+    with pytest.raises(ValueError, match="float32, float64"):
+        run_warp(sw.load_sweep(spec), precision="float16")
 
 
 @pytest.mark.skipif(not wp.is_cuda_available(), reason="no CUDA device: the GPU sweep is not run")

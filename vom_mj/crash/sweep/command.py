@@ -24,13 +24,17 @@ from .spec import Sweep, SweepFileError, load_sweep
 from .table import ROW_BYTES, TableWriter, _check_suffix, is_sweep_table, journal_path
 
 
-def sweep_identity(sweep: Sweep, path: str = "plugin") -> str:
+def sweep_identity(sweep: Sweep, path: str = "plugin", arithmetic: str = "float64") -> str:
     """What makes a sweep's rows: the parsed sweep (and the sweep file's text), the scenario
-    file's text when the scenario is a file, the force path and the vom-mj version; not the
-    engine, the threads or the chunking (the table is the same whichever run them)."""
+    file's text when the scenario is a file, the force path, the arithmetic (float32 for the
+    warp engine's MuJoCo Warp worlds, whose rows differ from the others' at that precision)
+    and the vom-mj version; not the engine otherwise, the threads or the chunking (the table
+    is the same whichever run them)."""
     fields = dataclasses.asdict(sweep)
     fields.pop("source")
     doc = {"sweep": fields, "path": path, "version": outputs.program_version()}
+    if arithmetic != "float64":
+        doc["arithmetic"] = arithmetic
     if not is_builtin(sweep.scenario):
         try:
             doc["scenario_sha256"] = hashlib.sha256(Path(sweep.scenario).read_bytes()).hexdigest()
@@ -59,7 +63,8 @@ def run_sweep(sweep: Sweep, out: Path, threads: int = 1, engine: str = "local",
     _check_suffix(out)
     estimate = total * ROW_BYTES
     target = outputs.check_target(out, "file", estimate, recognise=is_sweep_table)
-    identity = sweep_identity(sweep, path)
+    float32 = engine == "warp" and engine_options.get("precision", "float32") == "float32"
+    identity = sweep_identity(sweep, path, "float32" if float32 else "float64")
     with outputs.terminate_as_exit(), outputs.created_parents(target.parent), \
             outputs.lock(target):
         outputs.check_target(target, "file", estimate, recognise=is_sweep_table)  # locked now
@@ -106,6 +111,10 @@ class _Refused(click.ClickException):
               "warp: batched worlds on MuJoCo Warp (float32; the free scenario only).")
 @click.option("--device", default=None, metavar="DEVICE",
               help="Warp device of --engine warp: cpu, or cuda:0 on a GPU [default: cpu].")
+@click.option("--precision", type=click.Choice(warp_engine.PRECISIONS), default=None,
+              help="--engine warp: float32, the worlds on MuJoCo Warp (float32 only); float64, "
+              "each case on CPU MuJoCo with the laws as Warp kernels (slow; for checking) "
+              "[default: float32].")
 @click.option("--workers", type=click.IntRange(1, 1024), default=2, show_default=True,
               help="Worker processes of the local Dask cluster (--engine dask).")
 @click.option("--scheduler", default=None, help="Address of a running Dask scheduler.")
@@ -118,7 +127,7 @@ class _Refused(click.ClickException):
 @click.option("--limit", type=click.IntRange(min=1), default=None, metavar="N",
               help="Run only the first N cases of the sweep.")
 def sweep_command(spec_file, out, threads, engine, workers, scheduler, path, resume,
-                  limit, device) -> None:
+                  limit, device, precision) -> None:
     """Run a parameter sweep: one row of inputs and summary outputs per case.
 
     Exit status 0 when every case ran, 1 when some failed (the table is still written, with
@@ -131,11 +140,12 @@ def sweep_command(spec_file, out, threads, engine, workers, scheduler, path, res
     options = {}
     if engine == "dask":
         options = {"workers": workers, "address": scheduler}
-    if device is not None and engine != "warp":
-        raise click.UsageError(f"--device {device}: only --engine warp runs on a Warp device")
+    for name, value in (("--device", device), ("--precision", precision)):
+        if value is not None and engine != "warp":
+            raise click.UsageError(f"{name} {value}: only --engine warp takes it")
     if engine == "warp":
         # refused here, before --out is touched (run_warp checks again for library callers)
-        options = {"device": device or "cpu"}
+        options = {"device": device or "cpu", "precision": precision or "float32"}
         warp_engine.check(sweep, path, options["device"])
     if threads is None:
         threads = 1 if engine == "dask" else (os.cpu_count() or 1)

@@ -241,7 +241,8 @@ class TableWriter:
             raise outputs.OutputError(
                 f"--resume: {self.journal} belongs to a different sweep "
                 f"({header.get('spec') or 'another spec'}: the sweep file's text, its "
-                "scenario file, --path or the vom-mj version differ), so its rows cannot be "
+                "scenario file, --path, float32 MuJoCo Warp against float64 or the vom-mj "
+                "version differ), so its rows cannot be "
                 "part of this table; remove it to start over, or choose another --out")
         with contextlib.closing(rows):
             for _, row in rows:

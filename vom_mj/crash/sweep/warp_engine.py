@@ -10,6 +10,9 @@ qvel and act are set, row by row, into the case's plugin-path model (the one run
 out, with the summary and per-law moment sensors), mj_forward computes the sensors there, and
 cases.summarize makes the row. So the table has the same columns and the same summary; the
 numbers differ from the CPU engines' by MuJoCo Warp's float32 arithmetic (README.md, GPU path).
+precision="float64" (`--precision float64`) runs each case instead on CPU MuJoCo in float64
+with the laws as the same Warp kernels (MuJoCo Warp has no float64): the CPU engines' table to
+float64 accuracy, slowly, to check the Warp laws through the whole sweep.
 
 Refused before any case runs (click.UsageError): scenarios with forced motion (every scenario
 but the built-in `free`: the Warp path has no exact forcing), the reference force path, a
@@ -29,7 +32,7 @@ import mujoco
 import numpy as np
 
 from . import cases
-from .scenarios import FreeRelease, scenario_object
+from .scenarios import FULL, FreeRelease, scenario_object
 from .spec import Sweep
 
 MAX_WORLDS = 256   # worlds per batch at most: bounds the recorded trajectories' memory
@@ -155,10 +158,40 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray,
     return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out}
 
 
+def _row_float64(sweep: Sweep, index: int, device: str) -> dict:
+    """Case `index`'s row in float64: its reference-path model on CPU MuJoCo (RK4, float64),
+    the laws evaluated at every stage by the Warp kernel on `device` (sim.warp_path.
+    install_cpu: process-wide hooks, so one case at a time), then summarised as _row does.
+    MuJoCo Warp 4.0.0 has no float64, so this is how the Warp laws are held to the CPU
+    engines' table to 1e-8; it is slow (a kernel launch per evaluation), for checking."""
+    from ...sim.warp_path import install_cpu
+
+    setup = cases._setup_case(sweep, index, "reference")
+    if isinstance(setup, str):
+        return cases._row_failed(sweep, index, setup)
+    m, d = setup.model, setup.data
+    m.opt.disableflags |= cases._RUN_FLAGS
+    traj = np.empty((setup.nstep + 1, setup.state.size))
+    traj[0] = setup.state
+    with cases._HOOKS, install_cpu(m, setup.laws.occ, setup.laws.refs, device=device):
+        mujoco.mj_setState(m, d, setup.state, FULL)
+        for k in range(1, setup.nstep + 1):
+            mujoco.mj_step(m, d)
+            mujoco.mj_getState(m, d, traj[k], FULL)
+    nq, nv, na = m.nq, m.nv, m.na
+    return _row(sweep, index, traj[:, 1:1 + nq], traj[:, 1 + nq:1 + nq + nv],
+                traj[:, 1 + nq + nv:1 + nq + nv + na])
+
+
 def _block_rows(sweep: Sweep, block: list[int], device: str,
-                pool: ThreadPoolExecutor | None) -> Iterator[list[dict]]:
+                pool: ThreadPoolExecutor | None,
+                precision: str = "float32") -> Iterator[list[dict]]:
     """The rows of a block of cases, one batch at a time (the cases that cannot be built
-    first): each list in case order."""
+    first): each list in case order. float64: one case at a time (_row_float64)."""
+    if precision == "float64":
+        for i in block:
+            yield [_row_float64(sweep, i, device)]
+        return
     failed, groups = [], {}
     for i in block:
         setup = cases._setup_case(sweep, i, "reference")
@@ -172,19 +205,28 @@ def _block_rows(sweep: Sweep, block: list[int], device: str,
         yield _run_group(sweep, group, device, pool)
 
 
+PRECISIONS = ("float32", "float64")
+
+
 def run_warp(sweep: Sweep, threads: int = 1, path: str = "plugin",
              indices: Sequence[int] | None = None, ordered: bool = True, device: str = "cpu",
-             worlds: int = MAX_WORLDS) -> Iterator[list[dict]]:
+             worlds: int = MAX_WORLDS, precision: str = "float32") -> Iterator[list[dict]]:
     """The cases `indices` (default: all) as batched worlds on MuJoCo Warp's `device` ("cpu",
     "cuda:0"), at most `worlds` at once (see the module docstring). Refuses at the call,
     before any case runs, what it cannot run (check). threads: the threads that summarise a
     batch's worlds (the worlds themselves run on the device).
+
+    precision: float32, the worlds on MuJoCo Warp (float32 only in 4.0.0); float64, each case
+    on CPU MuJoCo with the laws as Warp kernels on `device` (_row_float64: for checking).
 
     ordered: rows come block by block in case order; ordered=False (run_sweep's): each
     batch's rows as the batch ends."""
     check(sweep, path, device)
     if worlds < 1:
         raise ValueError(f"worlds = {worlds!r}: allowed is an integer >= 1")
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision = {precision!r}: allowed values are "
+                         f"{', '.join(PRECISIONS)}")
     todo = range(sweep.size) if indices is None else indices
 
     def rows() -> Iterator[list[dict]]:
@@ -193,10 +235,11 @@ def run_warp(sweep: Sweep, threads: int = 1, path: str = "plugin",
             it = iter(todo)
             while block := list(itertools.islice(it, worlds)):
                 if ordered:
-                    done = [r for part in _block_rows(sweep, block, device, pool) for r in part]
+                    done = [r for part in _block_rows(sweep, block, device, pool, precision)
+                            for r in part]
                     yield sorted(done, key=lambda row: block.index(row["case"]))
                 else:
-                    yield from _block_rows(sweep, block, device, pool)
+                    yield from _block_rows(sweep, block, device, pool, precision)
         finally:
             if pool is not None:
                 pool.shutdown(wait=True)
