@@ -137,6 +137,9 @@ def sweep_throughput(args) -> None:
     for n, t in warp.items():
         print(f"   --engine warp --device {args.device}, {n} cases: {t:.1f} s, "
               f"{n / t:.1f} crashes/s ({60 * n / t:.0f} per minute)")
+    t64 = timed("warp", 4, device=args.device, precision="float64")
+    print(f"   --engine warp --precision float64 (CPU MuJoCo, laws as Warp kernels on "
+          f"{args.device}), 4 cases: {4 / t64:.2f} crashes/s")
     if len(sizes) >= 2:
         (n1, t1), (n2, t2) = sorted(warp.items())[-2:]
         per_case = (t2 - t1) / (n2 - n1)
