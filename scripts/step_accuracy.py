@@ -46,8 +46,11 @@ def head_angles(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     return np.degrees(continuous_euler(out))
 
 
+EXTRA_SETS: list[str] = []  # --set KEY=VALUE for every run (e.g. duration=0.2)
+
+
 def prepared(name: str, sets: list[str]):
-    scn = scenario_lib.load(name, ["comparison=false", "video=false", *sets])
+    scn = scenario_lib.load(name, ["comparison=false", "video=false", *EXTRA_SETS, *sets])
     return scn, scenario_lib.prepare(scn)
 
 
@@ -119,10 +122,13 @@ def main() -> int:
                     help="knot spacing (s) of the auto runs' sampled forcing")
     ap.add_argument("--pi", action="store_true", help="PI step control (default: the error "
                     "ratio alone, which rejected as few steps here)")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario setting for every run (e.g. duration=0.2)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--markdown", action="store_true", help="print a markdown table")
     args = ap.parse_args()
     adaptive.FORCING_SPACING = args.spacing
+    EXTRA_SETS[:] = args.sets
     names = args.only or scenario_lib.builtin_names()
     skipped = []
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; MuJoCo "
