@@ -273,3 +273,73 @@ def test_straight_joint_has_zero_gradient_not_nan():
               kin.nt_bending(np.array([0.0, 0.0, -0.1])),
               kin.nt_elastic(np.array([0.0, 0.0, -0.1]), np.array([0.0, 0.0, -0.1]))):
         assert np.all(np.isfinite(q.g)) and np.all(np.isfinite(q.gs))
+
+
+# -- the apex of a bending angle ----------------------------------------------------------------
+
+def forward_rate(value, t=1e-7):
+    """One-sided (t > 0) second-order difference of value(t) at t = 0: the rate just after."""
+    return (4.0 * value(t) - value(2.0 * t) - 3.0 * value(0.0)) / (2.0 * t)
+
+
+def _apex_cases(h, c, s, wh, wc, sdot):
+    """name: (the quantity of (h, c, s), its apex resolution) of the four neck angles from an
+    apex state (h, c, s) moving with (wh, wc, sdot)."""
+    c0 = kin.nh_c(h, c, s)
+    return {
+        "nt_bending": (lambda h_, c_, s_: kin.nt_bending(s_),
+                       lambda q: kin.apex_neck(q, s, sdot)),
+        "nt_elastic": (lambda h_, c_, s_: kin.nt_elastic(s_, s),
+                       lambda q: kin.apex_neck(q, s, sdot)),
+        "nh_bending": (lambda h_, c_, s_: kin.nh_bending(h_, c_, s_),
+                       lambda q: kin.apex_head(q, -h[2], c, s, wh - wc, sdot)),
+        "nh_elastic": (lambda h_, c_, s_: kin.nh_elastic(h_, c_, s_, c0),
+                       lambda q: kin.apex_head(q, h.T @ c0, c, s, wh - wc, sdot)),
+    }
+
+
+def _torso_apex_check(a, wa, wb, f):
+    w_rel = wa - wb
+    bare = f(a, a)
+    assert bare.rate(w_rel, kin._Z3) == 0.0
+    q = kin.apex_torso(bare, a[2], w_rel)
+    expected = forward_rate(lambda t: f(rotated(a, wa, t), rotated(a, wb, t)).value)
+    assert expected == pytest.approx(np.linalg.norm(np.cross(w_rel, a[2])), rel=1e-5)
+    assert q.rate(w_rel, kin._Z3) == pytest.approx(expected, rel=1e-5)
+
+
+def test_torso_angle_at_its_apex_takes_the_rate_just_after_it():
+    """R_i and S_i from the apex (a = b, S's reference the posture itself) in motion: the
+    resolved rate is the one-sided rate of the angle, |w_rel x k_a|, not the 0 of the bare
+    gradient; away from the apex, or at rest, apex_torso changes nothing."""
+    for _ in range(10):
+        a = rand_axes()
+        wa, wb = RNG.normal(size=3) * 3, RNG.normal(size=3) * 3
+        w0 = kin.torso_w(a, a)
+        _torso_apex_check(a, wa, wb, kin.bending)
+        _torso_apex_check(a, wa, wb, lambda x, y, w0=w0: kin.elastic_bending(x, y, w0))
+        off = kin.bending(a, rand_axes())
+        assert kin.apex_torso(off, a[2], wa - wb) is off
+        assert kin.apex_torso(kin.bending(a, a), a[2], np.zeros(3)).rate(wa - wb, kin._Z3) == 0.0
+
+
+def test_neck_angles_at_their_apex_take_the_rate_just_after_them():
+    """R, S at N-T and R', S' at N-H from their apex (upright neck, head aligned with the
+    chest, references the posture itself) with the neck vector and the head in motion."""
+    for _ in range(10):
+        c = rand_axes()
+        s = np.array([0.0, 0.0, -0.1])
+        h = c.copy()  # -k_h along l/l: R' = 0
+        wh, wc = RNG.normal(size=3) * 3, RNG.normal(size=3) * 3
+        sdot = RNG.normal(size=3) * 0.5
+        for name, (f, resolve) in _apex_cases(h, c, s, wh, wc, sdot).items():
+            _neck_apex_check(name, f, resolve, h, c, s, wh, wc, sdot)
+
+
+def _neck_apex_check(name, f, resolve, h, c, s, wh, wc, sdot):
+    bare = f(h, c, s)
+    assert bare.value == pytest.approx(0.0, abs=1e-7), name
+    q = resolve(bare)
+    expected = forward_rate(lambda t: f(rotated(h, wh, t), rotated(c, wc, t), s + t * sdot).value)
+    assert expected > 1e-3, name
+    assert q.rate(wh - wc, sdot) == pytest.approx(expected, rel=1e-5), name

@@ -150,6 +150,43 @@ def test_forces_and_rates_equal_reference(n, root, root_joint):
     assert not rare, f"stops engaged too rarely to test: {rare}"
 
 
+def test_forces_and_rates_at_the_apex_equal_reference(monkeypatch):
+    """The upright posture with the elastic references taken at it puts every bending angle
+    (R_i, S_i, R, S, R', S') at its apex, where the bare gradient is 0; in motion the plugin
+    gives the reference's one-sided rates and forces there (kinematics.apex_*) to 1e-10, and
+    those differ from the bare gradient's (so the comparison is not of two zeros)."""
+    occ = loaded()
+    probe = model.build_model(occ, forces="reference")
+    dp = mujoco.MjData(probe)
+    state.apply(probe, dp, occ, state.Posture.upright(occ))
+    mujoco.mj_kinematics(probe, dp)
+    refs = physics.References.of(probe, dp, physics.Layout.of(probe, occ))
+    m = model.build_model(occ, forces="plugin", refs=refs)
+    d = mujoco.MjData(m)
+    laws = physics.Laws(m, occ, refs)
+    rng = np.random.default_rng(77)
+    for _ in range(5):
+        d.qpos[:], d.qvel[:] = dp.qpos, rng.normal(size=m.nv) * 3.0
+        d.act[:] = rng.normal(size=m.na) * 30.0
+        mujoco.mj_forward(m, d)
+        ev = laws.evaluate(d)
+        for js in ev.joints:
+            for key in ("R", "S"):
+                if key in js.values:
+                    assert js.values[key] < 1e-12, (js.name, key, js.values[key])
+        assert_close(d.qfrc_passive, ev.qfrc, "qfrc_passive")
+        assert_close(plugin_rates(d)[:-1], reference_rates(ev)[:-1], "Maxwell force rates")
+        with monkeypatch.context() as mp:
+            for name in ("apex_torso", "apex_neck", "apex_head"):
+                mp.setattr(kin, name, lambda q, *args: q)
+            bare = laws.evaluate(d)
+        names = [name for name, _ in geometry.muscle_elements(occ)]
+        bending = [k for k, name in enumerate(names) if name.endswith("_bending")]
+        assert len(bending) == 4  # joint1, joint2, nt, nh
+        got, was = reference_rates(ev)[bending], reference_rates(bare)[bending]
+        assert np.all(np.abs(got - was) > 0.1 * np.abs(got)), (names, got, was)
+
+
 def test_comparison_is_sensitive():
     """Dropping the quadratic and cubic terms, or any one law's coefficients, changes the
     generalized force by far more than the tolerance: the equality above would catch them."""

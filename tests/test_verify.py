@@ -32,7 +32,7 @@ def test_every_issue_problem_is_registered():
                 "D.4-stop-damping-ramp", "D.5-planes", "D.6-mass-matrix", "D.7-maxwell",
                 "D.7-three-parameter-solid", "windup", "windup-muscles", "fd-stop-bending",
                 "fd-twist-stop", "fd-elastic-bending", "fd-elastic-twist", "fd-kelvin",
-                "fd-muscles", "rotation-invariance", "convergence-order"}
+                "fd-muscles", "rotation-invariance", "convergence-order", "convergence-order-apex"}
     assert expected <= set(PROBLEMS)
     for p in verify.problems().values():
         assert p.doc, f"{p.name} has no docstring"
@@ -159,7 +159,7 @@ def test_problem_order_does_not_depend_on_import_order():
                          text=True, check=True)
     assert out.stderr == ""
     assert out.stdout.split() == PROBLEMS
-    assert len(PROBLEMS) == 31
+    assert len(PROBLEMS) == 32
 
 
 def test_cli_table():

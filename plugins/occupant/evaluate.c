@@ -202,6 +202,9 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     tg = tg || tstop;
     int elastic = report || j->has_eb;
     if (elastic) elastic_bending(&s, a, b, o->w0 + 3 * i);
+    /* an angle at its apex: the gradient of its rate just after it (quantities.h) */
+    if (rg) apex_torso(&r, apex_side(yx[0], yx[1]), a[2], w_rel);
+    if (elastic) apex_torso(&s, apex_side_of(s.value), a[2], w_rel);
     double rdot = rg ? rate(&r, w_rel, zero) : 0.0, psidot = tg ? rate(&psi, w_rel, zero) : 0.0;
     double sdot = elastic ? rate(&s, w_rel, zero) : 0.0;
     double tau[3] = {0.0, 0.0, 0.0};
@@ -279,6 +282,8 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     rg = rg || cone;
     int elastic = report || j->has_eb;
     if (elastic) nt_elastic(&sn, s_vec, o->s0);
+    if (rg) apex_neck(&r, apex_side(yx[0], yx[1]), s_vec, s_dot);
+    if (elastic) apex_neck(&sn, apex_side_of(sn.value), s_vec, s_dot);
     neck_bending_laws(o, j, act, slot, nj, &r, &th, &sn, rg, cone, elastic, w_rel, s_dot, tau,
                       fs, rates, report, &power);
   }
@@ -301,6 +306,15 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
     rg = rg || cone;
     int elastic = report || j->has_eb;
     if (elastic) nh_elastic(&sn, h, c1, s_vec, o->c0);
+    if (rg) {
+      const double kh[3] = {-h[2][0], -h[2][1], -h[2][2]};  /* R' = acos(-k_h . l/l) */
+      apex_head(&r, apex_side(yx[0], yx[1]), kh, c1, s_vec, w_rel, s_dot);
+    }
+    if (elastic) {
+      double p[3];  /* S' = acos(p . l/l), p = h^T c0 (nh_elastic) */
+      for (int k = 0; k < 3; k++) p[k] = h[0][k] * o->c0[0] + h[1][k] * o->c0[1] + h[2][k] * o->c0[2];
+      apex_head(&sn, apex_side_of(sn.value), p, c1, s_vec, w_rel, s_dot);
+    }
     neck_bending_laws(o, j, act, slot + 1, nj + 1, &r, &th, &sn, rg, cone, elastic, w_rel,
                       s_dot, tau, fs, rates, report, &power);
   }

@@ -352,3 +352,70 @@ void head_twist(Quantity* q, const double h[3][3], const double c1[3][3]) {
   head_twist_deferred(q, yx, h, c1);
   q->value = atan2(yx[0], yx[1]);
 }
+
+/* ------------------------------------------------------------------------------------------ */
+/* the apex of a bending angle (kinematics.py: apex_torso, apex_neck, apex_head)
+ *
+ * A bending angle at 0 (or pi) has no gradient and the functions above leave g = gs = 0 there
+ * (or, a float32 state's rounding off it, a gradient along the noise);
+ * its rate just after the apex is |v|, v the relative velocity of its two unit vectors. A law
+ * on that rate (a Maxwell muscle, an elastic damper) leaving the apex in motion would see a
+ * jump at the first RK4 stage and the run converge to first order only, so an angle at its
+ * apex takes the gradient of its one-sided rate (0 still at rest). */
+
+#define APEX_ANGLE 1e-6   /* rad: this close to 0 or pi is the apex (kinematics.APEX_ANGLE) */
+#define APEX_RATE 1e-300  /* a relative velocity below this is rest */
+
+double apex_side(double y, double x) {
+  if (y * y > APEX_ANGLE * APEX_ANGLE * (x * x + y * y)) return 0.0;
+  return x > 0.0 ? 1.0 : -1.0;
+}
+
+double apex_side_of(double value) {
+  if (value <= APEX_ANGLE) return 1.0;
+  if (value >= 3.141592653589793 - APEX_ANGLE) return -1.0;
+  return 0.0;
+}
+
+void apex_torso(Quantity* q, double sign, const double* p, const double* w_rel) {
+  if (sign == 0.0) return;
+  double v[3];
+  cross3(v, w_rel, p);
+  double n = norm3(v);
+  if (n < APEX_RATE) return;
+  scale3(v, v, 1.0 / n);
+  cross3(q->g, p, v);
+  scale3(q->g, q->g, sign);
+}
+
+void apex_neck(Quantity* q, double sign, const double* s, const double* s_dot) {
+  if (sign == 0.0) return;
+  double length = norm3(s), u[3], v[3];
+  scale3(u, s, 1.0 / length);
+  double along = dot3(u, s_dot);
+  for (int k = 0; k < 3; k++) v[k] = s_dot[k] - u[k] * along;
+  double n = norm3(v);
+  if (n < APEX_RATE) return;
+  scale3(q->gs, v, sign / (n * length));
+}
+
+void apex_head(Quantity* q, double sign, const double* p, const double c1[3][3],
+               const double* s, const double* w_rel, const double* s_dot) {
+  if (sign == 0.0) return;
+  double length = norm3(s), u[3], perp[3], moved[3], v[3];
+  scale3(u, s, 1.0 / length);
+  double along = dot3(u, s_dot);
+  for (int k = 0; k < 3; k++) perp[k] = s_dot[k] - u[k] * along;
+  rows_t_vec(moved, c1, perp);
+  cross3(v, w_rel, p);
+  for (int k = 0; k < 3; k++) v[k] -= moved[k] / length;
+  double n = norm3(v);
+  if (n < APEX_RATE) return;
+  scale3(v, v, 1.0 / n);
+  cross3(q->g, p, v);
+  scale3(q->g, q->g, sign);
+  double ce[3];
+  rows_vec(ce, c1, v);
+  double ue = dot3(u, ce);
+  for (int k = 0; k < 3; k++) q->gs[k] = -sign * (ce[k] - u[k] * ue) / length;
+}

@@ -68,4 +68,18 @@ void nh_elastic(Quantity* q, const double h[3][3], const double c1[3][3], const 
                 const double* c0);
 void head_twist(Quantity* q, const double h[3][3], const double c1[3][3]);
 
+/* An angle R, S, R' or S' at its apex (within 1e-6 rad of 0 or pi, where the functions above
+ * give a gradient of 0, or of rounding noise) takes the gradient of its rate just after it, in
+ * the direction of motion: the torso's R_i, S_i (p = k_a, the unit vector fixed in the upper
+ * body), N-T's R, S (from the neck vector and its rate), N-H's R', S' (p fixed in the head:
+ * -k_h, or h^T c0). sign: apex_side of the angle's atan2 arguments (a deferred value) or
+ * apex_side_of its value: +1 at the apex at 0, -1 at pi, 0 elsewhere (q left as it is, as it
+ * is at rest). */
+double apex_side(double y, double x);
+double apex_side_of(double value);
+void apex_torso(Quantity* q, double sign, const double* p, const double* w_rel);
+void apex_neck(Quantity* q, double sign, const double* s, const double* s_dot);
+void apex_head(Quantity* q, double sign, const double* p, const double c1[3][3],
+               const double* s, const double* w_rel, const double* s_dot);
+
 #endif  /* VOM_OCCUPANT_QUANTITIES_H_ */

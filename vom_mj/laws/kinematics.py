@@ -62,6 +62,82 @@ def _atan2_grad(n: float, d: float, gn: np.ndarray, gd: np.ndarray) -> np.ndarra
 
 
 # ---------------------------------------------------------------------------------------------
+# The apex of a bending angle (SPEC §4.5: "the F states must be integrated with the same order
+# of accuracy as the rest of the state")
+#
+# A bending angle (R, S, R', S') is the angle between two unit vectors: at 0 (or pi) it has no
+# gradient, and the functions above return g = gs = 0 there. Its rate just after the apex is
+# not 0 but |the relative velocity of the two unit vectors|, so a law on the angle's rate (a
+# Maxwell muscle, an elastic damper) starting from the apex in motion (a free release from the
+# upright posture, whose elastic references are that posture) sees a rate that jumps at t = 0.
+# RK4's first stage then takes the jumped value and the whole run converges to first order
+# only. The functions below give an angle at its apex the gradient of its limit along the
+# motion (qdot = |v| with v that relative velocity, the angle's one-sided rate), so its rate
+# is continuous along the trajectory leaving the apex; at rest (v = 0) the gradient is left
+# as it is (0 at the apex itself).
+
+APEX_ANGLE = 1e-6  # rad: an angle this close to 0 or pi is at its apex (float32 states too)
+APEX_RATE = 1e-300  # a relative velocity below this is rest: no direction to take
+
+
+def _apex_sign(q: Quantity) -> float | None:
+    """+1 at an apex at 0, -1 at pi (the angle leaves it decreasing), None if q is not at one.
+    Within APEX_ANGLE, not only at exactly 0: a float32 state (MuJoCo Warp) leaves an upright
+    joint ~1e-7 rad off its apex, where the bare gradient points along rounding noise."""
+    if q.value <= APEX_ANGLE:
+        return 1.0
+    if q.value >= math.pi - APEX_ANGLE:
+        return -1.0
+    return None
+
+
+def apex_torso(q: Quantity, p: np.ndarray, w_rel: np.ndarray) -> Quantity:
+    """R_i or S_i (the angle between p = k_a, fixed in a, and a vector fixed in b) at its apex:
+    the gradient of its rate |w_rel x p| just after it (q itself elsewhere)."""
+    sign = _apex_sign(q)
+    if sign is None:
+        return q
+    v = cross(w_rel, p)
+    n = math.sqrt(float(v @ v))
+    if n < APEX_RATE:
+        return q
+    return Quantity(q.value, sign * cross(p, v / n), _Z3)
+
+
+def apex_neck(q: Quantity, s: np.ndarray, s_dot: np.ndarray) -> Quantity:
+    """R or S at N-T (the angle between l/l and a direction fixed in e_1) at its apex: the
+    gradient of its rate |sdot across l| / l just after it (q itself elsewhere)."""
+    sign = _apex_sign(q)
+    if sign is None:
+        return q
+    length = float(np.linalg.norm(s))
+    u = s / length
+    v = s_dot - u * float(u @ s_dot)
+    n = math.sqrt(float(v @ v))
+    if n < APEX_RATE:
+        return q
+    return Quantity(q.value, _Z3, sign * v / (n * length))
+
+
+def apex_head(q: Quantity, p: np.ndarray, c1: np.ndarray, s: np.ndarray, w_rel: np.ndarray,
+              s_dot: np.ndarray) -> Quantity:
+    """R' or S' at N-H (the angle between p, fixed in the head, and l/l) at its apex: the
+    gradient of its rate |w_rel x p - c1^T (sdot across l) / l| just after it."""
+    sign = _apex_sign(q)
+    if sign is None:
+        return q
+    length = float(np.linalg.norm(s))
+    u = s / length
+    v = cross(w_rel, p) - c1.T @ (s_dot - u * float(u @ s_dot)) / length
+    n = math.sqrt(float(v @ v))
+    if n < APEX_RATE:
+        return q
+    e = v / n
+    ce = c1 @ e
+    return Quantity(q.value, sign * cross(p, e), -sign * (ce - u * float(u @ ce)) / length)
+
+
+# ---------------------------------------------------------------------------------------------
 # Frames and Euler angles
 
 def bowman_axes(xmat: np.ndarray) -> np.ndarray:

@@ -207,10 +207,10 @@ class Laws:
             a, b = kin.neutral_axes(axes[i], lay.neutral[i]), axes[i + 1]
             ea, eb = occ.elements[i], occ.elements[i + 1]
             w_rel = omega[i] - omega[i + 1]
-            r = kin.bending(a, b)
+            r = kin.apex_torso(kin.bending(a, b), a[2], w_rel)
             th = kin.heading(a, b, ea.offset, ea.length, eb.offset)
             psi = kin.twist(a, b)
-            s = kin.elastic_bending(a, b, refs.w0[i])
+            s = kin.apex_torso(kin.elastic_bending(a, b, refs.w0[i]), a[2], w_rel)
             rdot, psidot, sdot = r.rate(w_rel, kin._Z3), psi.rate(w_rel, kin._Z3), s.rate(w_rel, kin._Z3)
             js = JointState(f"joint{i + 1}", {"R": r.value, "Theta": th.value, "psi": psi.value,
                                               "S": s.value}, {"R": rdot, "psi": psidot, "S": sdot})
@@ -262,11 +262,17 @@ class Laws:
             return -md * rdot + p_el + p_mu
 
         # N-T: R, Theta from the neck vector; elastic on S.
-        power += bending_joint("nt", occ.nt, kin.nt_bending(s_vec), kin.nt_heading(s_vec),
-                               kin.nt_elastic(s_vec, refs.s0))
+        # (kin.apex_*: an angle at its apex takes the gradient of its rate just after it)
+        power += bending_joint("nt", occ.nt, kin.apex_neck(kin.nt_bending(s_vec), s_vec, s_dot),
+                               kin.nt_heading(s_vec),
+                               kin.apex_neck(kin.nt_elastic(s_vec, refs.s0), s_vec, s_dot))
         # N-H: R', Theta' of the neck seen from the head; elastic on S'.
-        power += bending_joint("nh", occ.nh, kin.nh_bending(h, c1, s_vec),
-                               kin.nh_heading(h, c1, s_vec), kin.nh_elastic(h, c1, s_vec, refs.c0))
+        c0_h = h.T @ np.asarray(refs.c0, dtype=float)  # the p of S' (kin.nh_elastic)
+        power += bending_joint(
+            "nh", occ.nh,
+            kin.apex_head(kin.nh_bending(h, c1, s_vec), -h[2], c1, s_vec, w_rel, s_dot),
+            kin.nh_heading(h, c1, s_vec),
+            kin.apex_head(kin.nh_elastic(h, c1, s_vec, refs.c0), c0_h, c1, s_vec, w_rel, s_dot))
 
         # H-T: head twist relative to the chest.
         psi = kin.head_twist(h, c1)

@@ -58,3 +58,47 @@ def convergence_order(path: str = "reference") -> Check:
     order = math.log2(d1 / d2)
     return Check(abs(order - 4.0), 0.3, f"h = {', '.join(f'{h * 1e3:g}' for h in steps)} ms, "
                  f"0.05 s; differences {d1:.2e}, {d2:.2e}; measured order {order:.2f}")
+
+
+@problem("convergence-order-apex")
+def convergence_order_apex(path: str = "reference") -> Check:
+    """Order of RK4 under step halving from the apex of the bending angles in motion: the
+    upright posture (R_i = R = R' = 0, and S = S' = 0 against references taken there) with the
+    head rolling at 30 rad/s and the chest pitching, gravity off, every bending and twist
+    muscle tensed (Maxwell act states on R_i, R, R', psi) and elastic S dampers on. The angles'
+    rates just after t = 0 are not 0 (SPEC §4.5: the F states at the order of the rest); a
+    bare gradient's 0 at the apex made the run first order (measured order 0.99). No stops: the
+    neck stays within them over 4 ms. Steps h = 0.4, 0.2, 0.1 ms; order from successive
+    differences of the final state. Error: |order - 4|."""
+    from ..sim.state import Posture
+
+    occ = default_occupant().truncated(2)
+    occ.gravity_on = False
+    for j in occ.joints + [occ.nt, occ.nh, occ.ht]:
+        j.stop_bending_k, j.stop_bending_c = zero3(), zero3()
+        j.stop_twist_k, j.stop_twist_c = zero3(), zero3()
+        j.elastic_bending_k = [40.0, 0.0, 0.0]
+        j.elastic_bending_c = [0.5, 0.0, 0.0]
+        j.muscle_bending = Muscle(0.74, 9.55, 8.77, 20.0)
+        j.muscle_twist = Muscle(0.74, 9.55, 8.77, 6.0)
+    occ.validate()
+    posture = Posture.upright(occ)
+    posture.euler_rates[-1, 2] = 30.0   # head roll, rad/s
+    posture.euler_rates[0, 1] = -5.0    # chest pitch, rad/s
+    steps = (4e-4, 2e-4, 1e-4)
+    finals = []
+    for h in steps:
+        sim = simulation(occ, posture, path, timestep=h)
+        tr = sim.run(0.004)
+        finals.append((sim.m, tr.qpos[-1], tr.qvel[-1], tr.act[-1]))
+
+    def diff(a, b):
+        dq = np.zeros(a[0].nv)
+        mujoco.mj_differentiatePos(a[0], dq, 1.0, a[1], b[1])
+        return math.sqrt(float(dq @ dq) + 1e-4 * float((a[2] - b[2]) @ (a[2] - b[2])) +
+                         1e-8 * float((a[3] - b[3]) @ (a[3] - b[3])))
+
+    d1, d2 = diff(finals[0], finals[1]), diff(finals[1], finals[2])
+    order = math.log2(d1 / d2)
+    return Check(abs(order - 4.0), 0.3, f"h = {', '.join(f'{h * 1e3:g}' for h in steps)} ms, "
+                 f"4 ms from the apex; differences {d1:.2e}, {d2:.2e}; measured order {order:.2f}")
