@@ -40,24 +40,31 @@ def convergence_order(path: str = "reference") -> Check:
     occ.validate()
     posture = windup_posture(occ)
     posture.euler_rates *= 0.5
-    steps = (4e-4, 2e-4, 1e-4)
+    return _order_check(occ, posture, path, 0.05, "0.05 s")
+
+
+STEPS = (4e-4, 2e-4, 1e-4)  # s
+
+
+def _order_check(occ, posture, path: str, duration: float, what: str) -> Check:
+    """RK4's measured order over STEPS from successive differences of the final state (qpos
+    through mj_differentiatePos, qvel weighted 1e-4 s^2, act 1e-8): error |order - 4|."""
     finals = []
-    for h in steps:
+    for h in STEPS:
         sim = simulation(occ, posture, path, timestep=h)
-        tr = sim.run(0.05)
+        tr = sim.run(duration)
         finals.append((sim.m, tr.qpos[-1], tr.qvel[-1], tr.act[-1]))
 
     def diff(a, b):
-        m = a[0]
-        dq = np.zeros(m.nv)
-        mujoco.mj_differentiatePos(m, dq, 1.0, a[1], b[1])
+        dq = np.zeros(a[0].nv)
+        mujoco.mj_differentiatePos(a[0], dq, 1.0, a[1], b[1])
         return math.sqrt(float(dq @ dq) + 1e-4 * float((a[2] - b[2]) @ (a[2] - b[2])) +
                          1e-8 * float((a[3] - b[3]) @ (a[3] - b[3])))
 
     d1, d2 = diff(finals[0], finals[1]), diff(finals[1], finals[2])
     order = math.log2(d1 / d2)
-    return Check(abs(order - 4.0), 0.3, f"h = {', '.join(f'{h * 1e3:g}' for h in steps)} ms, "
-                 f"0.05 s; differences {d1:.2e}, {d2:.2e}; measured order {order:.2f}")
+    return Check(abs(order - 4.0), 0.3, f"h = {', '.join(f'{h * 1e3:g}' for h in STEPS)} ms, "
+                 f"{what}; differences {d1:.2e}, {d2:.2e}; measured order {order:.2f}")
 
 
 @problem("convergence-order-apex")
@@ -85,20 +92,4 @@ def convergence_order_apex(path: str = "reference") -> Check:
     posture = Posture.upright(occ)
     posture.euler_rates[-1, 2] = 30.0   # head roll, rad/s
     posture.euler_rates[0, 1] = -5.0    # chest pitch, rad/s
-    steps = (4e-4, 2e-4, 1e-4)
-    finals = []
-    for h in steps:
-        sim = simulation(occ, posture, path, timestep=h)
-        tr = sim.run(0.004)
-        finals.append((sim.m, tr.qpos[-1], tr.qvel[-1], tr.act[-1]))
-
-    def diff(a, b):
-        dq = np.zeros(a[0].nv)
-        mujoco.mj_differentiatePos(a[0], dq, 1.0, a[1], b[1])
-        return math.sqrt(float(dq @ dq) + 1e-4 * float((a[2] - b[2]) @ (a[2] - b[2])) +
-                         1e-8 * float((a[3] - b[3]) @ (a[3] - b[3])))
-
-    d1, d2 = diff(finals[0], finals[1]), diff(finals[1], finals[2])
-    order = math.log2(d1 / d2)
-    return Check(abs(order - 4.0), 0.3, f"h = {', '.join(f'{h * 1e3:g}' for h in steps)} ms, "
-                 f"4 ms from the apex; differences {d1:.2e}, {d2:.2e}; measured order {order:.2f}")
+    return _order_check(occ, posture, path, 0.004, "4 ms from the apex")
