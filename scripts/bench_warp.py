@@ -4,16 +4,16 @@ head angles.
 
     .venv/bin/python scripts/bench_warp.py [--worlds 256,1024,4096] [--ms 200] [--h 1e-4]
 
-Each world is a free occupant (Bowman's 50th-percentile male with tensed muscles, each world's
-law coefficients scaled at random) starting upright with random joint rates: forced crashes
-(the side and frontal scenarios) are refused on the Warp path, which has no exact forcing, so
-this measures the free-occupant equivalent of a crash of the same length and step. MuJoCo
-Warp 4.0.0 is float32 only: "float64" here is the CPU reference path (laws.reference on CPU
-MuJoCo), against which the float32 head angles are compared for the first worlds.
+First the bare batch: each world a free occupant (Bowman's 50th-percentile male with tensed
+muscles, each world's law coefficients scaled at random) starting upright with random joint
+rates. MuJoCo Warp 4.0.0 is float32 only: "float64" here is the CPU reference path
+(laws.reference on CPU MuJoCo), against which the float32 head angles are compared for the
+first worlds.
 
-Then `vom sweep --engine warp` as a user runs it (the free-200 example resampled to
---sweep-cases, 200 ms each, whole pipeline) against the local engine on 2 threads, and the
-crossover (the number of cases above which the GPU beats the 2 CPU threads).
+Then `vom sweep --engine warp` as a user runs it, whole pipeline, against the local engine on 2
+threads, with the crossover (the number of cases above which the GPU beats the 2 CPU threads):
+the side-200 example at 200 ms (the issue's side crashes, the chest forced in six coordinates
+by sim.warp_forcing) and the free-200 example, each resampled to --sweep-cases.
 
 Without a CUDA device it prints why it did not run and exits 0 (nothing is measured);
 --device cpu smoke-runs the script on Warp's CPU device (slow: minutes for a few cases).
@@ -107,16 +107,25 @@ def main() -> int:
 
 def sweep_throughput(args) -> None:
     """`vom sweep --engine warp` as a user runs it (build, batched run, summaries, table) on
-    the free-200 example resampled, against the local engine on 2 threads, and the crossover:
-    the number of cases above which the warp engine's time (a fixed cost plus a cost per case,
-    fitted to the two largest runs) is below the local engine's."""
+    the side-200 example (the issue's 200 ms side crashes: the chest forced in six
+    coordinates, duration set to 200 ms) and the free-200 one, resampled, against the local
+    engine on 2 threads, and the crossover."""
+    for name, fixed in (("side-200", (("duration", 0.2),)), ("free-200", ())):
+        example_throughput(args, name, fixed)
+
+
+def example_throughput(args, name: str, fixed: tuple) -> None:
+    """One example's throughput and crossover: the number of cases above which the warp
+    engine's time (a fixed cost plus a cost per case, fitted to the two largest runs) is below
+    the local engine's."""
     import dataclasses
     import tempfile
     from pathlib import Path
 
     from vom_mj.crash import sweep as sw
 
-    example = sw.load_sweep(Path(__file__).parents[1] / "examples/sweeps/free-200.toml")
+    example = sw.load_sweep(Path(__file__).parents[1] / f"examples/sweeps/{name}.toml")
+    example = dataclasses.replace(example, fixed=tuple(dict(example.fixed, **dict(fixed)).items()))
 
     def timed(engine: str, cases: int, **options) -> float:
         with tempfile.TemporaryDirectory() as tmp:
@@ -131,7 +140,7 @@ def sweep_throughput(args) -> None:
             for n in sizes}
     local = timed("local", args.cpu_cases, threads=2)
     cpu_rate = args.cpu_cases / local
-    print(f"\nvom sweep, 200 ms free crashes (examples/sweeps/free-200.toml resampled), whole "
+    print(f"\nvom sweep, 200 ms crashes (examples/sweeps/{name}.toml resampled), whole "
           f"pipeline: local engine, 2 threads, {args.cpu_cases} cases: {cpu_rate:.1f} "
           "crashes/s")
     for n, t in warp.items():

@@ -34,6 +34,7 @@ from test_plugin import (  # the every-law occupant and the random states of the
 )
 
 from vom_mj.laws.warp_params import Unsupported, WarpLaws
+from vom_mj.sim.forcing import Forcing
 from vom_mj.sim.warp_path import WarpBatch, install_cpu
 
 RTOL = 1e-10
@@ -231,8 +232,18 @@ def test_refusals():
     refs = physics.References.of(m, d, physics.Layout.of(m, occ))
     with pytest.raises(Unsupported, match="engine plugin"):
         WarpBatch(plugin_model, [occ], [refs], [d], device=DEVICE)
-    with pytest.raises(Unsupported, match="exact forcing"):
-        WarpBatch(m, [occ], [refs], [d], device=DEVICE, forcing={"pitch": 0.0})
+    bowman = mjcf.build_model(occ, forces="reference", root_joint="bowman")
+    db = mujoco.MjData(bowman)
+    with pytest.raises(Unsupported, match="needs nstep"):
+        WarpBatch(bowman, [occ], [refs], [db], device=DEVICE, forcings=[Forcing({"pitch": 0.0})])
+    with pytest.raises(Unsupported, match="different coordinates"):
+        WarpBatch(bowman, [occ, occ], [refs, refs], [db, db], device=DEVICE, nstep=10,
+                  forcings=[Forcing({"pitch": 0.0}), Forcing({"roll": 0.0})])
+    euler = mjcf.build_model(occ, forces="reference", root_joint="bowman")
+    euler.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    with pytest.raises(Unsupported, match="RK4"):
+        WarpBatch(euler, [occ], [refs], [mujoco.MjData(euler)], device=DEVICE, nstep=10,
+                  forcings=[Forcing({"pitch": 0.0})])
     heavy = occ.copy()
     heavy.elements[0].mass *= 1.1
     with pytest.raises(Unsupported, match="world 1: .*elements"):

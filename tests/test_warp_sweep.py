@@ -213,11 +213,6 @@ def _refused(args, tmp_path, *words):
 def test_refusals(tmp_path, monkeypatch):
     spec = tmp_path / "grid.toml"
     spec.write_text(GRID)
-    forced = tmp_path / "side.toml"
-    forced.write_text('scenario = "side"\n[set]\nduration = 0.01\n[parameters]\n'
-                      '"excitation.delta_v" = { values = [20.0, 23.0], unit = "mph" }\n')
-    _refused([str(forced), "--engine", "warp"], tmp_path, "unforced scenarios only",
-             "'side'", "--engine local")
     _refused([str(spec), "--engine", "warp", "--path", "reference"], tmp_path,
              "--path reference", "--engine local")
     _refused([str(spec), "--device", "cpu"], tmp_path, "--device cpu", "--engine warp")

@@ -15,11 +15,14 @@ rounded to float32. A MuJoCo Warp trajectory therefore agrees with the float64 C
 float32 accuracy, not 1e-8; the laws themselves are held to 1e-10 in float64 (laws.warp_params
 .WarpLaws, and `install_cpu`, which drives CPU MuJoCo with the Warp kernel).
 
+Forced motion (SPEC §5): `forcings`, one vom_mj.sim.forcing.Forcing per world, imposed
+exactly by the control callback of sim.warp_forcing (the same coordinates in every world, each
+world its own prescription).
+
 Refused (`Unsupported`): C engine plugins (forces="plugin", vehicle contacts, vom.forcing),
 actuators other than the laws' own, integrators other than RK4 and Euler (MuJoCo's implicit
-integrators leave custom passive forces out of their damping derivative), and exact forcing
-of root or neck coordinates (not implemented on this path: forced scenarios run on the CPU
-engines).
+integrators leave custom passive forces out of their damping derivative; forced batches take
+RK4 only).
 """
 
 from __future__ import annotations
@@ -69,14 +72,6 @@ def integrated_copy(m: mujoco.MjModel) -> mujoco.MjModel:
     user = out.actuator_dyntype == mujoco.mjtDyn.mjDYN_USER
     out.actuator_dyntype[user] = mujoco.mjtDyn.mjDYN_INTEGRATOR
     return out
-
-
-def refuse_forcing(forcing) -> None:
-    """Forced coordinates are refused on the Warp path (see the module docstring)."""
-    if forcing:
-        names = ", ".join(getattr(forcing, "prescriptions", {}) or ["forcing"])
-        raise Unsupported(f"exact forcing ({names}) is not implemented on the Warp path; "
-                          "run forced scenarios with the CPU engines (vom sweep --engine local)")
 
 
 def _kernels():
@@ -130,13 +125,19 @@ class WarpBatch:
 
     m: the model (model.mjcf.build_model(occ, forces="reference")); occs, refs: one Occupant and
     one References per world; states: one MjData per world to start from (qpos, qvel, act,
-    time); device: a Warp device ("cpu" runs anywhere, slowly; "cuda:0").
+    time); device: a Warp device ("cpu" runs anywhere, slowly; "cuda:0"). forcings: one
+    vom_mj.sim.forcing.Forcing per world (None: free motion), tabulated for nstep steps from
+    t = 0 (sim.warp_forcing).
     """
 
     def __init__(self, m: mujoco.MjModel, occs: list[Occupant], refs: list[References],
-                 states: list[mujoco.MjData], device: str = "cpu", forcing=None):
-        refuse_forcing(forcing)
+                 states: list[mujoco.MjData], device: str = "cpu", forcings=None,
+                 nstep: int | None = None):
         check_model(m, occs[0])
+        if forcings is not None and len(forcings) != len(occs):
+            raise Unsupported(f"{len(occs)} occupants but {len(forcings)} forcings")
+        if forcings is not None and nstep is None:
+            raise Unsupported("a forced batch needs nstep (its prescription is tabulated)")
         if len(states) != len(occs):
             raise Unsupported(f"{len(occs)} occupants but {len(states)} initial states")
         import mujoco_warp as mjw
@@ -146,14 +147,25 @@ class WarpBatch:
         self.laws = WarpLaws(m, occs, refs, device=device)
         self.nworld = len(occs)
         self._gather, self._add, self._set = _kernels()
+        self.forcing = None
+        if forcings is not None:
+            from .warp_forcing import WarpForcing
+
+            self.forcing = WarpForcing(m, forcings, nstep, device=device)
+        mc = integrated_copy(m)
+        if self.forcing is not None:  # see warp_forcing: no constraint force after the forcing
+            mc.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
         with wp.ScopedDevice(device):
-            self.mw = mjw.put_model(integrated_copy(m))
+            self.mw = mjw.put_model(mc)
             self.dw = mjw.put_data(m, states[0], nworld=self.nworld)
         self.set_state(states)
         self._bodies = wp.array(np.array(self.laws.bodies, dtype=np.int32), device=device)
         self._s0 = wp.vec3d(*(float(x) for x in self.laws.layout.s0))
         self.mw.callback.passive = self._passive
         self.mw.callback.act_dyn = self._act_dyn
+        if self.forcing is not None:
+            self.mw.callback.control = self.forcing.control
+        self.steps_done = 0
 
     def set_state(self, states: list[mujoco.MjData]) -> None:
         """Each world's qpos, qvel, act and time from its MjData."""
@@ -164,6 +176,10 @@ class WarpBatch:
                                               dtype=float, device=self.device))
         dw.time.assign(wp.array(np.array([d.time for d in states], dtype=np.float32),
                                 dtype=float, device=self.device))
+        if getattr(self, "forcing", None) is not None and any(d.time != 0.0 for d in states):
+            raise Unsupported("a forced batch starts at t = 0 (its prescription is tabulated "
+                              "from there)")
+        self.steps_done = 0
 
     # -- the callbacks (called at every RK4 stage) ---------------------------------------------
     def _passive(self, mw, dw) -> None:
@@ -184,6 +200,8 @@ class WarpBatch:
     # -- running -------------------------------------------------------------------------------
     def forward(self) -> None:
         """mj_forward in every world (qfrc_passive, act_dot, qacc of the current states)."""
+        if self.forcing is not None:
+            self.forcing.begin(self.steps_done)
         with self.wp.ScopedDevice(self.device):
             self.mjw.forward(self.mw, self.dw)
 
@@ -199,7 +217,10 @@ class WarpBatch:
         record()
         with self.wp.ScopedDevice(self.device):
             for k in range(1, steps + 1):
+                if self.forcing is not None:
+                    self.forcing.begin(self.steps_done)
                 self.mjw.step(self.mw, self.dw)
+                self.steps_done += 1
                 if k % every == 0:
                     record()
         res = {name: np.stack(v, axis=1) for name, v in out.items() if name != "time"}

@@ -3,7 +3,7 @@
 A sweep file (TOML) names a scenario and the parameters to vary, as a full grid or a seeded
 random sample; `vom sweep FILE` runs every case with `mujoco.rollout` on a pool of threads
 (locally), on a Dask cluster (`--engine dask`) or as batched MuJoCo Warp worlds (`--engine
-warp`, the free scenario only: warp_engine), and writes one table of the inputs and
+warp`: warp_engine, forced scenarios included), and writes one table of the inputs and
 summary outputs of every case (see `summarize`; the table's columns carry their units,
 angles in degrees: `table_column`). A case that fails (a bad parameter, a divergence) gets
 status `failed` and its reason; the others go on, and `vom sweep` exits with status 1. Each

@@ -38,13 +38,15 @@ def _check_trajectory(m: mujoco.MjModel, states: np.ndarray) -> None:
         raise CaseFailed(f"simulation diverged at t = {t:.6g} s: {cause}")
 
 
-def _check_forced(forcing, m: mujoco.MjModel, states: np.ndarray) -> None:
+def _check_forced(forcing, m: mujoco.MjModel, states: np.ndarray,
+                  tol: float | None = None) -> None:
     """Raise CaseFailed when a forced coordinate left its prescription (vom_mj.sim.simulate.
-    check_prescription, its tolerance) anywhere along the recorded states."""
+    check_prescription, its tolerance unless `tol`) anywhere along the recorded states."""
     from ...sim.simulate import PrescriptionDeviation, check_prescription
 
+    extra = {} if tol is None else {"tol": tol}
     try:
-        check_prescription(forcing, m, states[:, 0], states[:, 1:1 + m.nq])
+        check_prescription(forcing, m, states[:, 0], states[:, 1:1 + m.nq], **extra)
     except PrescriptionDeviation as exc:
         raise CaseFailed(str(exc)) from None
 

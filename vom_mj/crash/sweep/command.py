@@ -108,7 +108,7 @@ class _Refused(click.ClickException):
               "dask, 1 per worker].")
 @click.option("--engine", type=click.Choice(list(ENGINES)), default="local", show_default=True,
               help="local: this process; dask: a Dask cluster (a local one unless --scheduler); "
-              "warp: batched worlds on MuJoCo Warp (float32; the free scenario only).")
+              "warp: batched worlds on MuJoCo Warp (float32; exact forcing; no vehicle contacts).")
 @click.option("--device", default=None, metavar="DEVICE",
               help="Warp device of --engine warp: cpu, or cuda:0 on a GPU [default: cpu].")
 @click.option("--precision", type=click.Choice(warp_engine.PRECISIONS), default=None,

@@ -14,49 +14,41 @@ precision="float64" (`--precision float64`) runs each case instead on CPU MuJoCo
 with the laws as the same Warp kernels (MuJoCo Warp has no float64): the CPU engines' table to
 float64 accuracy, slowly, to check the Warp laws through the whole sweep.
 
-Refused before any case runs (click.UsageError): scenarios with forced motion (every scenario
-but the built-in `free`: the Warp path has no exact forcing), the reference force path, a
-missing engine plugin library (the summary sensors are computed by it), warp-lang or
-mujoco-warp not installed, and an unknown Warp device.
+Forced scenarios (every library scenario) run with their exact forcing on the Warp path
+(sim.warp_forcing), each world its own prescription; a float32 world's forced coordinates are
+held to their prescription to FLOAT32_PRESCRIPTION_TOL. Refused before any case runs
+(click.UsageError): a scenario whose model the Warp path cannot run (vehicle contacts; an
+integrator other than RK4 for forced motion), the reference force path, a missing engine
+plugin library (the summary sensors are computed by it), warp-lang or mujoco-warp not
+installed, and an unknown Warp device.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import pickle
 from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from types import SimpleNamespace
 
 import click
 import mujoco
 import numpy as np
 
 from . import cases
-from .scenarios import FULL, FreeRelease, scenario_object
+from .scenarios import FULL, tabulated
 from .spec import Sweep
 
 MAX_WORLDS = 256   # worlds per batch at most: bounds the recorded trajectories' memory
-
-
-def _forced_coordinates(sweep: Sweep) -> str:
-    """The coordinates a library scenario forces (its first case), for the refusal message."""
-    adapter = scenario_object(sweep.scenario)
-    try:
-        prep = adapter.lib.prepare(adapter.load(sweep.settings(0)), simulation=False)
-        names = list(prep.forcing.prescriptions)
-    except Exception:  # noqa: BLE001 (only the message's detail: any failure names nothing)
-        names = []
-    return f" ({', '.join(names)})" if names else ""
+# How far a float32 world's forced coordinate may leave its prescription (SI, times 1 + max |q|):
+# MuJoCo Warp integrates the exact accelerations in float32 (measured: 1.3e-8 m over 10 ms of
+# `side`); the CPU engines' 1e-6 leaves float32 round-off too little room over 1,500 steps.
+FLOAT32_PRESCRIPTION_TOL = 1e-5
 
 
 def check(sweep: Sweep, path: str = "plugin", device: str = "cpu") -> None:
     """Refuse, with the reason and what to use instead, a sweep the warp engine cannot run."""
-    adapter = scenario_object(sweep.scenario)
-    if not isinstance(adapter, FreeRelease):
-        raise click.UsageError(
-            f"--engine warp runs unforced scenarios only (free); scenario {sweep.scenario!r} "
-            f"forces the occupant's motion{_forced_coordinates(sweep)}, and the Warp path has "
-            "no exact forcing: use --engine local")
     if path != "plugin":
         raise click.UsageError(f"--engine warp with --path {path}: the laws run as Warp "
                                "kernels (checked against the reference in tests/test_warp.py); "
@@ -73,6 +65,28 @@ def check(sweep: Sweep, path: str = "plugin", device: str = "cpu") -> None:
         have = ", ".join(str(d) for d in wp.get_devices())
         raise click.UsageError(f"--device {device}: not a Warp device here (there are: "
                                f"{have})") from None
+    _check_model(sweep)
+
+
+def _check_model(sweep: Sweep) -> None:
+    """Refuse a scenario whose model the Warp path cannot run (vehicle contacts, other
+    integrators; warp_path.check_model), judged on the first case that builds."""
+    from ...laws.warp_params import Unsupported
+    from ...sim.warp_path import check_model
+
+    for index in range(min(sweep.size, 8)):
+        setup = cases._setup_case(sweep, index, "reference")
+        if isinstance(setup, str):
+            continue  # a bad case fails in its row
+        try:
+            check_model(setup.model, setup.laws.occ)
+            if setup.forcing is not None and \
+                    setup.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4:
+                raise Unsupported("forced motion on the Warp path takes RK4 steps")
+        except Unsupported as exc:
+            raise click.UsageError(f"--engine warp: scenario {sweep.scenario!r}: {exc}: use "
+                                   "--engine local") from None
+        return
 
 
 def _warp():
@@ -91,11 +105,13 @@ def _warp():
 
 def _key(setup) -> bytes:
     """What must be equal for two cases to be worlds of one batch: the occupant's model
-    structure (law coefficients blanked), the step and the number of steps."""
+    structure (law coefficients blanked), the step, the number of steps and the forced
+    coordinates (each world has its own prescription of them)."""
     from ...laws.warp_params import structure
 
+    forced = None if setup.forcing is None else setup.forcing.names
     return pickle.dumps((structure(setup.laws.occ), float(setup.model.opt.timestep),
-                         setup.nstep))
+                         setup.nstep, forced))
 
 
 def _run_group(sweep: Sweep, group: list[tuple[int, object]], device: str,
@@ -107,22 +123,24 @@ def _run_group(sweep: Sweep, group: list[tuple[int, object]], device: str,
 
     first = group[0][1]
     try:
+        forcings = None if first.forcing is None else [s.forcing for _, s in group]
         batch = WarpBatch(first.model, [s.laws.occ for _, s in group],
                           [s.laws.refs for _, s in group], [s.data for _, s in group],
-                          device=device)
+                          device=device, forcings=forcings, nstep=first.nstep)
     except Unsupported as exc:
         raise click.UsageError(f"--engine warp: {exc}: use --engine local") from None
     traj = batch.run(first.nstep, every=1)
 
     def row(w: int) -> dict:
-        return _row(sweep, group[w][0], traj["qpos"][w], traj["qvel"][w], traj["act"][w])
+        return _row(sweep, group[w][0], traj["qpos"][w], traj["qvel"][w], traj["act"][w],
+                    prescription_tol=FLOAT32_PRESCRIPTION_TOL)
 
     return list(pool.map(row, range(len(group))) if pool is not None else
                 map(row, range(len(group))))
 
 
-def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray,
-         act: np.ndarray) -> dict:
+def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray,
+         prescription_tol: float | None = None) -> dict:
     """Case `index`'s row from its Warp trajectory (one row per step, the start first): the
     trajectory checked and summarised as run_case does, the sensors computed on the case's
     plugin-path model at each recorded state (what rollout records at that step).
@@ -132,7 +150,9 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray,
     integrator's does; only the discarded step after it is cheaper than RK4's): 2,000 states
     in ~14 ms, where a Python loop of mj_forward took ~26 ms. The plugin-path setup is this
     thread's compiled template (cases._setup_case), valid until its next case of the same
-    structure: it is used up here, before the next case's."""
+    structure: it is used up here, before the next case's. A forced case's coordinates are
+    checked against its prescription (cases._check_forced) to prescription_tol (default: the
+    CPU engines' 1e-6 SI, relative to 1 + max |q|)."""
     setup = cases._setup_case(sweep, index, "plugin")
     if isinstance(setup, str):
         return cases._row_failed(sweep, index, setup)
@@ -146,6 +166,8 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray,
     states[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na] = act
     try:
         cases._check_trajectory(m, states)
+        if setup.forcing is not None:
+            cases._check_forced(setup.forcing, m, states, tol=prescription_tol)
         integrator = m.opt.integrator
         m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
         try:
@@ -173,7 +195,12 @@ def _row_float64(sweep: Sweep, index: int, device: str) -> dict:
     m.opt.disableflags |= cases._RUN_FLAGS
     traj = np.empty((setup.nstep + 1, setup.state.size))
     traj[0] = setup.state
-    with cases._HOOKS, install_cpu(m, setup.laws.occ, setup.laws.refs, device=device):
+    with contextlib.ExitStack() as hooks:
+        hooks.enter_context(cases._HOOKS)
+        hooks.enter_context(install_cpu(m, setup.laws.occ, setup.laws.refs, device=device))
+        if setup.forcing is not None:  # the CPU engines' exact forcing (mjcb_control)
+            table = tabulated(setup.forcing, float(m.opt.timestep), setup.nstep + 1)
+            hooks.enter_context(table.install(SimpleNamespace(m=m, d=d)))
         mujoco.mj_setState(m, d, setup.state, FULL)
         for k in range(1, setup.nstep + 1):
             mujoco.mj_step(m, d)
