@@ -164,6 +164,9 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray, act: np.n
     states[:, 1:1 + m.nq] = qpos
     states[:, 1 + m.nq:1 + m.nq + m.nv] = qvel
     states[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na] = act
+    # Row 0 is the start the world was given: the case's own float64 state (the recorded one is
+    # its float32 rounding, which vom.forcing would report as off the prescription at t = 0).
+    states[0] = setup.state
     try:
         cases._check_trajectory(m, states)
         if setup.forcing is not None:
