@@ -14,7 +14,7 @@ precision="float64" (`--precision float64`) runs each case instead on CPU MuJoCo
 with the laws as the same Warp kernels (MuJoCo Warp has no float64): the CPU engines' table to
 float64 accuracy, slowly, to check the Warp laws through the whole sweep.
 
-Forced scenarios (every library scenario) run with their exact forcing on the Warp path
+Forced scenarios (the library's sweepable ones) run with their exact forcing on the Warp path
 (sim.warp_forcing), each world its own prescription; a float32 world's forced coordinates are
 held to their prescription to FLOAT32_PRESCRIPTION_TOL. Refused before any case runs
 (click.UsageError): a scenario whose model the Warp path cannot run (vehicle contacts; an
