@@ -49,14 +49,10 @@ def _kernels():
     def rhs(dof: wp.array(dtype=wp.int32), passive: wp.array2d(dtype=float),
             bias: wp.array2d(dtype=float), applied: wp.array2d(dtype=float),
             y: wp.array3d(dtype=float)):
-        # y[r] = e_dof[r] for r < k, y[k] = f0 = passive - bias; the forced dofs' applied
-        # force zeroed (it is this callback's output)
+        # y[k] = f0 = passive - bias (y[r < k] = e_dof[r] are set once); the forced dofs'
+        # applied force zeroed (it is this callback's output)
         w, j = wp.tid()
         k = dof.shape[0]
-        for r in range(k):
-            y[r, w, j] = 0.0
-            if dof[r] == j:
-                y[r, w, j] = 1.0
         y[k, w, j] = passive[w, j] - bias[w, j]
         for r in range(k):
             if dof[r] == j:
@@ -104,6 +100,14 @@ def _kernels():
     return rhs, solve
 
 
+def check_integrator(m: mujoco.MjModel) -> None:
+    """Refuse a forced model whose integrator is not RK4 (the stage bookkeeping is RK4's)."""
+    if m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4:
+        name = mujoco.mjtIntegrator(m.opt.integrator).name
+        raise Unsupported(f"integrator {name}: forced motion on the Warp path takes RK4 "
+                          "steps (its stage times are RK4's)")
+
+
 class WarpForcing:
     """The forcing of nworld worlds of one model m on `device`: forcings, one
     vom_mj.sim.forcing.Forcing per world (the same coordinates), tabulated for `nstep` RK4
@@ -112,10 +116,7 @@ class WarpForcing:
     def __init__(self, m: mujoco.MjModel, forcings: list, nstep: int, device: str = "cpu"):
         import warp as wp
 
-        if m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4:
-            name = mujoco.mjtIntegrator(m.opt.integrator).name
-            raise Unsupported(f"integrator {name}: forced motion on the Warp path takes RK4 "
-                              "steps (its stage times are RK4's)")
+        check_integrator(m)
         names = forcings[0].names
         for f in forcings[1:]:
             if f.names != names:
@@ -128,10 +129,12 @@ class WarpForcing:
         qacc = np.stack([f.table(times)[2] for f in forcings])   # (world, node, k)
         k, nworld = len(self.dofs), len(forcings)
         self.nworld = nworld
+        units = np.zeros((k + 1, nworld, m.nv), dtype=np.float32)  # y[r < k] = e_dof[r]
+        units[np.arange(k), :, [f.dof for f in self.dofs]] = 1.0
         with wp.ScopedDevice(device):
             self.dof = wp.array(np.array([f.dof for f in self.dofs], dtype=np.int32))
             self.qacc = wp.array(qacc, dtype=wp.float64)
-            self.y = wp.zeros((k + 1, nworld, m.nv), dtype=float)
+            self.y = wp.array(units, dtype=float)
             self.x = wp.zeros((k + 1, nworld, m.nv), dtype=float)
             self.a = wp.zeros((nworld, k, k), dtype=wp.float64)
             self.b = wp.zeros((nworld, k), dtype=wp.float64)

@@ -165,10 +165,9 @@ class WarpBatch:
         self.mw.callback.act_dyn = self._act_dyn
         if self.forcing is not None:
             self.mw.callback.control = self.forcing.control
-        self.steps_done = 0
 
     def set_state(self, states: list[mujoco.MjData]) -> None:
-        """Each world's qpos, qvel, act and time from its MjData."""
+        """Each world's qpos, qvel, act and time from its MjData; the step count restarts."""
         wp, dw = self.wp, self.dw
         for name in ("qpos", "qvel", "act"):
             host = np.array([getattr(d, name) for d in states], dtype=np.float32)
@@ -176,7 +175,7 @@ class WarpBatch:
                                               dtype=float, device=self.device))
         dw.time.assign(wp.array(np.array([d.time for d in states], dtype=np.float32),
                                 dtype=float, device=self.device))
-        if getattr(self, "forcing", None) is not None and any(d.time != 0.0 for d in states):
+        if self.forcing is not None and any(d.time != 0.0 for d in states):
             raise Unsupported("a forced batch starts at t = 0 (its prescription is tabulated "
                               "from there)")
         self.steps_done = 0

@@ -72,6 +72,7 @@ def _check_model(sweep: Sweep) -> None:
     """Refuse a scenario whose model the Warp path cannot run (vehicle contacts, other
     integrators; warp_path.check_model), judged on the first case that builds."""
     from ...laws.warp_params import Unsupported
+    from ...sim.warp_forcing import check_integrator
     from ...sim.warp_path import check_model
 
     for index in range(min(sweep.size, 8)):
@@ -80,9 +81,8 @@ def _check_model(sweep: Sweep) -> None:
             continue  # a bad case fails in its row
         try:
             check_model(setup.model, setup.laws.occ)
-            if setup.forcing is not None and \
-                    setup.model.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4:
-                raise Unsupported("forced motion on the Warp path takes RK4 steps")
+            if setup.forcing is not None:
+                check_integrator(setup.model)
         except Unsupported as exc:
             raise click.UsageError(f"--engine warp: scenario {sweep.scenario!r}: {exc}: use "
                                    "--engine local") from None
