@@ -311,8 +311,8 @@ double occupant_evaluate(const mjModel* m, mjData* d, const Occupant* o, mjtNum*
       apex_head(&r, apex_side(yx[0], yx[1]), kh, c1, s_vec, w_rel, s_dot);
     }
     if (elastic) {
-      double p[3];  /* S' = acos(p . l/l), p = h^T c0 (nh_elastic) */
-      for (int k = 0; k < 3; k++) p[k] = h[0][k] * o->c0[0] + h[1][k] * o->c0[1] + h[2][k] * o->c0[2];
+      double p[3];  /* S' = acos(p . l/l) */
+      nh_elastic_axis(p, h, o->c0);
       apex_head(&sn, apex_side_of(sn.value), p, c1, s_vec, w_rel, s_dot);
     }
     neck_bending_laws(o, j, act, slot + 1, nj + 1, &r, &th, &sn, rg, cone, elastic, w_rel,

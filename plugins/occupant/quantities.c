@@ -331,10 +331,14 @@ void nh_heading(Quantity* q, const double h[3][3], const double c1[3][3], const 
   atan2_grad(q->gs, nn, dd, gsn, gsd);
 }
 
+void nh_elastic_axis(double* p, const double h[3][3], const double* c0) {
+  rows_t_vec(p, h, c0);
+}
+
 void nh_elastic(Quantity* q, const double h[3][3], const double c1[3][3], const double* s,
                        const double* c0) {
   double v[3];
-  rows_t_vec(v, h, c0);
+  nh_elastic_axis(v, h, c0);
   head_angle(q, v, c1, s);
 }
 
@@ -377,6 +381,12 @@ double apex_side_of(double value) {
   return 0.0;
 }
 
+/* r = x less its component along the unit vector u */
+static void across(double* r, const double* u, const double* x) {
+  double along = dot3(u, x);
+  for (int k = 0; k < 3; k++) r[k] = x[k] - u[k] * along;
+}
+
 void apex_torso(Quantity* q, double sign, const double* p, const double* w_rel) {
   if (sign == 0.0) return;
   double v[3];
@@ -392,8 +402,7 @@ void apex_neck(Quantity* q, double sign, const double* s, const double* s_dot) {
   if (sign == 0.0) return;
   double length = norm3(s), u[3], v[3];
   scale3(u, s, 1.0 / length);
-  double along = dot3(u, s_dot);
-  for (int k = 0; k < 3; k++) v[k] = s_dot[k] - u[k] * along;
+  across(v, u, s_dot);
   double n = norm3(v);
   if (n < APEX_RATE) return;
   scale3(q->gs, v, sign / (n * length));
@@ -404,8 +413,7 @@ void apex_head(Quantity* q, double sign, const double* p, const double c1[3][3],
   if (sign == 0.0) return;
   double length = norm3(s), u[3], perp[3], moved[3], v[3];
   scale3(u, s, 1.0 / length);
-  double along = dot3(u, s_dot);
-  for (int k = 0; k < 3; k++) perp[k] = s_dot[k] - u[k] * along;
+  across(perp, u, s_dot);
   rows_t_vec(moved, c1, perp);
   cross3(v, w_rel, p);
   for (int k = 0; k < 3; k++) v[k] -= moved[k] / length;
@@ -416,6 +424,6 @@ void apex_head(Quantity* q, double sign, const double* p, const double c1[3][3],
   scale3(q->g, q->g, sign);
   double ce[3];
   rows_vec(ce, c1, v);
-  double ue = dot3(u, ce);
-  for (int k = 0; k < 3; k++) q->gs[k] = -sign * (ce[k] - u[k] * ue) / length;
+  across(q->gs, u, ce);
+  scale3(q->gs, q->gs, -sign / length);
 }

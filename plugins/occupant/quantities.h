@@ -66,6 +66,8 @@ void nh_bending(Quantity* q, const double h[3][3], const double c1[3][3], const 
 void nh_heading(Quantity* q, const double h[3][3], const double c1[3][3], const double* s);
 void nh_elastic(Quantity* q, const double h[3][3], const double c1[3][3], const double* s,
                 const double* c0);
+/* p = h^T c0: the unit vector fixed in the head that S' is measured from (common frame) */
+void nh_elastic_axis(double* p, const double h[3][3], const double* c0);
 void head_twist(Quantity* q, const double h[3][3], const double c1[3][3]);
 
 /* An angle R, S, R' or S' at its apex (within 1e-6 rad of 0 or pi, where the functions above

@@ -91,6 +91,11 @@ def _apex_sign(q: Quantity) -> float | None:
     return None
 
 
+def _across(u: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """x less its component along the unit vector u."""
+    return x - u * float(u @ x)
+
+
 def apex_torso(q: Quantity, p: np.ndarray, w_rel: np.ndarray) -> Quantity:
     """R_i or S_i (the angle between p = k_a, fixed in a, and a vector fixed in b) at its apex:
     the gradient of its rate |w_rel x p| just after it (q itself elsewhere)."""
@@ -111,8 +116,7 @@ def apex_neck(q: Quantity, s: np.ndarray, s_dot: np.ndarray) -> Quantity:
     if sign is None:
         return q
     length = float(np.linalg.norm(s))
-    u = s / length
-    v = s_dot - u * float(u @ s_dot)
+    v = _across(s / length, s_dot)
     n = math.sqrt(float(v @ v))
     if n < APEX_RATE:
         return q
@@ -128,13 +132,12 @@ def apex_head(q: Quantity, p: np.ndarray, c1: np.ndarray, s: np.ndarray, w_rel: 
         return q
     length = float(np.linalg.norm(s))
     u = s / length
-    v = cross(w_rel, p) - c1.T @ (s_dot - u * float(u @ s_dot)) / length
+    v = cross(w_rel, p) - c1.T @ _across(u, s_dot) / length
     n = math.sqrt(float(v @ v))
     if n < APEX_RATE:
         return q
     e = v / n
-    ce = c1 @ e
-    return Quantity(q.value, sign * cross(p, e), -sign * (ce - u * float(u @ ce)) / length)
+    return Quantity(q.value, sign * cross(p, e), -sign * _across(u, c1 @ e) / length)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -308,9 +311,14 @@ def nh_heading(h: np.ndarray, c1: np.ndarray, s: np.ndarray) -> Quantity:
     return Quantity(float(np.arctan2(nn, dd)), _atan2_grad(nn, dd, gn, gd), _atan2_grad(nn, dd, gsn, gsd))
 
 
+def nh_elastic_axis(h: np.ndarray, c0: np.ndarray) -> np.ndarray:
+    """c0 in the common frame: the unit vector fixed in the head that S' is measured from."""
+    return h.T @ np.asarray(c0, dtype=float)
+
+
 def nh_elastic(h: np.ndarray, c1: np.ndarray, s: np.ndarray, c0: np.ndarray) -> Quantity:
     """S' = acos(c . c0), c = l/l in e_h components, c0 its value at t = 0 (4.7.45-46)."""
-    v = h.T @ np.asarray(c0, dtype=float)
+    v = nh_elastic_axis(h, c0)
     cosv, g, gs = _head_dot_unit_neck(v, c1, s)
     sin_v = float(np.linalg.norm(cross(v, c1.T @ s))) / float(np.linalg.norm(s))
     return _acos_of(cosv, g, gs, sin_v)

@@ -267,7 +267,7 @@ class Laws:
                                kin.nt_heading(s_vec),
                                kin.apex_neck(kin.nt_elastic(s_vec, refs.s0), s_vec, s_dot))
         # N-H: R', Theta' of the neck seen from the head; elastic on S'.
-        c0_h = h.T @ np.asarray(refs.c0, dtype=float)  # the p of S' (kin.nh_elastic)
+        c0_h = kin.nh_elastic_axis(h, refs.c0)  # the p of S'
         power += bending_joint(
             "nh", occ.nh,
             kin.apex_head(kin.nh_bending(h, c1, s_vec), -h[2], c1, s_vec, w_rel, s_dot),

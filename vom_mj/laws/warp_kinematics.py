@@ -180,9 +180,15 @@ def nh_heading(h: wp.mat33d, c1: wp.mat33d, s: wp.vec3d):
 
 
 @wp.func
+def nh_elastic_axis(h: wp.mat33d, c0: wp.vec3d):
+    """c0 in world components: the unit vector fixed in the head that S' is measured from."""
+    return wp.transpose(h) @ c0
+
+
+@wp.func
 def nh_elastic(h: wp.mat33d, c1: wp.mat33d, s: wp.vec3d, c0: wp.vec3d):
     """S' = acos(c . c0) (rad), c = l/l in e_h components, c0 its reference (4.7.45-46)."""
-    return _unit_neck_angle(wp.transpose(h) @ c0, c1, s)
+    return _unit_neck_angle(nh_elastic_axis(h, c0), c1, s)
 
 
 @wp.func
@@ -213,6 +219,12 @@ def _apex_sign(value: wp.float64):
 
 
 @wp.func
+def _across(u: wp.vec3d, x: wp.vec3d):
+    """x less its component along the unit vector u (kinematics._across)."""
+    return x - u * wp.dot(u, x)
+
+
+@wp.func
 def apex_torso(value: wp.float64, g: wp.vec3d, p: wp.vec3d, w_rel: wp.vec3d):
     """R_i or S_i at its apex (p = k_a): the gradient of its rate |w_rel x p|; g elsewhere."""
     sign = _apex_sign(value)
@@ -232,8 +244,7 @@ def apex_neck(value: wp.float64, gs: wp.vec3d, s: wp.vec3d, sd: wp.vec3d):
     if sign == ZERO:
         return gs
     length = wp.sqrt(wp.dot(s, s))
-    u = s / length
-    v = sd - u * wp.dot(u, sd)
+    v = _across(s / length, sd)
     n = wp.sqrt(wp.dot(v, v))
     if n < APEX_RATE:
         return gs
@@ -250,10 +261,9 @@ def apex_head(value: wp.float64, g: wp.vec3d, gs: wp.vec3d, p: wp.vec3d, c1: wp.
         return g, gs
     length = wp.sqrt(wp.dot(s, s))
     u = s / length
-    v = wp.cross(w_rel, p) - wp.transpose(c1) @ (sd - u * wp.dot(u, sd)) / length
+    v = wp.cross(w_rel, p) - wp.transpose(c1) @ _across(u, sd) / length
     n = wp.sqrt(wp.dot(v, v))
     if n < APEX_RATE:
         return g, gs
     e = v / n
-    ce = c1 @ e
-    return sign * wp.cross(p, e), -sign * (ce - u * wp.dot(u, ce)) / length
+    return sign * wp.cross(p, e), -sign * _across(u, c1 @ e) / length

@@ -47,6 +47,7 @@ from .warp_kinematics import (
     neutral_axes,
     nh_bending,
     nh_elastic,
+    nh_elastic_axis,
     nh_heading,
     nt_bending,
     nt_elastic,
@@ -301,7 +302,7 @@ def occupant_laws(nj: int, nv: int, slide_dof: int, act_diss: int, p: Params,
     rg, rgs = apex_head(r, rg, rgs, -h[2], c1, s, w_rel, sd)
     th, thg, thgs = nh_heading(h, c1, s)
     sn, sng, sngs = nh_elastic(h, c1, s, p.c0[w])
-    sng, sngs = apex_head(sn, sng, sngs, wp.transpose(h) @ p.c0[w], c1, s, w_rel, sd)
+    sng, sngs = apex_head(sn, sng, sngs, nh_elastic_axis(h, p.c0[w]), c1, s, w_rel, sd)
     t2, f2, pw = _neck_bending_joint(w, nj + 1, p, r, rg, rgs, th, thg, thgs, sn, sng, sngs,
                                      w_rel, sd, act, rate)
     tau = tau + t2
