@@ -102,7 +102,7 @@ def one_step_error(h: float, method: str = "rk43") -> float:
     status = adaptive._library()(m._address, d._address, ctypes.byref(s),
                                  *(r.ctypes.data_as(adaptive._P) for r in rows),
                                  hist[0].ctypes.data_as(adaptive._P),
-                                 hist[1].ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+                                 hist[1].ctypes.data_as(ctypes.POINTER(ctypes.c_int)), None)
     assert status == adaptive.DONE and s.rows == 1
     return s.err_last
 
@@ -270,15 +270,15 @@ def test_bad_tolerances_refused_naming_the_key_and_range(value, text):
         integrate_auto(m, d, 0.01, value)
 
 
-def test_tolerance_needs_auto_and_batch_runs_refuse_auto():
+def test_tolerance_needs_auto_and_batch_runs_keep_it():
     with pytest.raises(scenario_lib.ScenarioError, match='tolerance = 1e-06: applies only with '
                                                          'timestep = "auto"'):
         scenario_lib.load("side", ["tolerance=1e-6"])
     scn = scenario_lib.load("side", ['timestep="auto"', "duration=0.01"])
     assert scn.tolerance == adaptive.DEFAULT_TOLERANCE and scn.timestep == 1e-4
-    with pytest.raises(scenario_lib.ScenarioError, match='timestep = "auto": sweeps and batch '
-                                                         "runs cannot take"):
-        scenario_lib.prepare(scn, simulation=False)
+    # a batch run (a sweep case) takes the error-controlled steps itself (tests/test_sweep_auto)
+    prep = scenario_lib.prepare(scn, simulation=False)
+    assert prep.sim is None and prep.scenario.tolerance == adaptive.DEFAULT_TOLERANCE
 
 
 def test_vom_run_takes_auto_end_to_end(tmp_path):

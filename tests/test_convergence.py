@@ -16,7 +16,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from vom_mj.crash.sweep.scenarios import FULL, FreeRelease
+from vom_mj.crash.sweep.free import FreeRelease
+from vom_mj.crash.sweep.scenarios import FULL
 from vom_mj.model import registration
 
 STEPS = (4e-4, 2e-4, 1e-4)   # s

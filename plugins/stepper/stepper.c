@@ -366,7 +366,7 @@ int vom_stepper_size(void) { return (int)sizeof(VomStepper); }
 
 int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, double* qpos,
                       double* qvel, double* act, double* qacc, double* act_dot, double* hist_h,
-                      int* hist_rejected) {
+                      int* hist_rejected, double* sensordata) {
   s->rows = 0;
   s->rejected = 0;
   s->fail_time = d->time;
@@ -454,6 +454,19 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
     }
     hist_h[r] = step;
     hist_rejected[r] = tries;
+    if (sensordata && m->nsensordata) {
+      /* the accepted step's sensors: d holds its FSAL evaluation (forward dynamics up to the
+       * acceleration, sensors skipped), so only the sensor stages run here. A forced
+       * coordinate is read before `project` put it back (they differ by the step's error,
+       * within the tolerance). mj_rnePostConstraint first: the acceleration sensors read
+       * cacc, which mj_forwardSkip leaves to the sensor stage it skipped (measured: frame
+       * angular accelerations of 0 without it). */
+      mj_sensorPos(m, d);
+      mj_sensorVel(m, d);
+      mj_rnePostConstraint(m, d);
+      mj_sensorAcc(m, d);
+      mju_copy(sensordata + (size_t)r * m->nsensordata, d->sensordata, m->nsensordata);
+    }
     s->err_last = err;
     /* the candidate becomes the start; its derivative (FSAL) is the next k1 */
     t = tn;

@@ -109,7 +109,7 @@ def _library():
             fn = lib.vom_step_adaptive
             fn.restype = ctypes.c_int
             fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Stepper),
-                           _P, _P, _P, _P, _P, _P, _P, ctypes.POINTER(ctypes.c_int)]
+                           _P, _P, _P, _P, _P, _P, _P, ctypes.POINTER(ctypes.c_int), _P]
             if lib.vom_stepper_size() != ctypes.sizeof(_Stepper):
                 raise RuntimeError("plugins/stepper/stepper.h and vom_mj/sim/adaptive.py "
                                    "disagree on VomStepper's layout; rebuild (make install)")
@@ -158,7 +158,8 @@ class StepHistory:
 class Steps:
     """Accepted steps, the start first: time (k,) s, qpos (k, nq), qvel and qacc (k, nv),
     act and act_dot (k, na); history (k - 1 steps); c_seconds: wall time spent inside the C
-    stepper (s; the rest of run_adaptive is Python: arrays, chunks, concatenation)."""
+    stepper (s; the rest of run_adaptive is Python: arrays, chunks, concatenation);
+    sensordata (k, nsensordata): the model's sensors at each row, when asked for."""
 
     time: np.ndarray
     qpos: np.ndarray
@@ -168,16 +169,19 @@ class Steps:
     act_dot: np.ndarray
     history: StepHistory
     c_seconds: float = 0.0
+    sensordata: np.ndarray | None = None
 
 
 def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
                  tolerance: float = DEFAULT_TOLERANCE, *, h0: float | None = None,
                  h_max: float = H_MAX, h_min: float = H_MIN, fixed: bool = False,
                  force_reject: int = -1, max_steps: int = MAX_STEPS, norm: str = NORMS[DEFAULT_NORM],
-                 method: str = DEFAULT_METHOD, pi: bool = False, progress=None) -> Steps:
+                 method: str = DEFAULT_METHOD, pi: bool = False, progress=None,
+                 sensors: bool = False) -> Steps:
     """Integrate from the state in d to t_end (s) with error-controlled RK4 steps (fixed=True:
     steps of h0 with the same stages and no control). h0: the first step to try (default
-    m.opt.timestep). force_reject: tests only, reject accepted step number k once (retried with
+    m.opt.timestep). sensors: also record the model's sensors at every row (Steps.sensordata;
+    computed in C after each accepted step, so peaks can be taken from every step). force_reject: tests only, reject accepted step number k once (retried with
     the same step). progress(seconds) gets the simulated time covered by each chunk. Raises
     StepFailure (time, cause) when the step falls below h_min, a state turns non-finite or a
     velocity passes VMAX, and when more than max_steps steps are needed. On return d holds
@@ -195,6 +199,8 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
     first = (np.array([d.time]), d.qpos[None].copy(), d.qvel[None].copy(), d.act[None].copy(),
              d.qacc[None].copy(), d.act_dot[None].copy())
     parts = [first]
+    ns = m.nsensordata if sensors else 0
+    sensed = [d.sensordata[None].copy()] if sensors else []
     hs, rej = [], []
     total, c_seconds = 0, 0.0
     while True:
@@ -206,17 +212,21 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
         arrays = (np.empty(cap), np.empty((cap, nq)), np.empty((cap, nv)), np.empty((cap, na)),
                   np.empty((cap, nv)), np.empty((cap, na)))
         hist_h, hist_r = np.empty(cap), np.empty(cap, dtype=np.intc)
+        rows_s = np.empty((cap, ns)) if sensors else None
         s.capacity = cap
         t_start = float(d.time)
         pointers = [a.ctypes.data_as(_P) for a in arrays]
         rows_h, rows_r = hist_h.ctypes.data_as(_P), hist_r.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
         clock = time.perf_counter()
-        status = fn(m._address, d._address, ctypes.byref(s), *pointers, rows_h, rows_r)
+        status = fn(m._address, d._address, ctypes.byref(s), *pointers, rows_h, rows_r,
+                    rows_s.ctypes.data_as(_P) if ns else None)
         c_seconds += time.perf_counter() - clock
         k = s.rows
         parts.append(tuple(a[:k] for a in arrays))
         hs.append(hist_h[:k])
         rej.append(hist_r[:k])
+        if sensors:
+            sensed.append(rows_s[:k])
         total += k
         if s.force_reject >= 0:
             s.force_reject = -1 if k > s.force_reject else s.force_reject - k
@@ -235,7 +245,8 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
         raise StepFailure(float(s.fail_time), cause)
     cols = [np.concatenate([p[i] for p in parts]) for i in range(6)]
     history = StepHistory(np.concatenate(hs), np.concatenate(rej).astype(int), float(tolerance))
-    return Steps(*cols, history=history, c_seconds=c_seconds)
+    return Steps(*cols, history=history, c_seconds=c_seconds,
+                 sensordata=np.concatenate(sensed) if sensors else None)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -119,10 +119,8 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
                                      tolerance=scn.tolerance)
             posture = sim.posture
         else:
-            if scn.tolerance is not None:  # batch runs roll out fixed steps (mujoco.rollout)
-                raise ScenarioError(f"{scn.origins.get('timestep', where)}: timestep = \"auto\": "
-                                    "sweeps and batch runs cannot take error-controlled steps "
-                                    "yet; give a fixed timestep (e.g. \"0.1 ms\")")
+            # error-controlled steps (scn.tolerance) are the batch run's to take: sweeps run
+            # them with the C stepper (vom_mj.crash.sweep.cases)
             sim = None
             root = forcing.model_options().get("root", 1)
             m = kinematic_model(scn.occupant, root=root, root_joint="bowman")

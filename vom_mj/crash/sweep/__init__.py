@@ -57,9 +57,9 @@ from __future__ import annotations
 from .cases import run_case, summarize
 from .command import run_sweep, sweep_command, sweep_identity
 from .engines import engine_timers_off, run_chunk, run_local
+from .free import FreeRelease
 from .scenarios import (
     CaseSetup,
-    FreeRelease,
     add_summary_sensors,
     full_state,
     native_forcing,

@@ -23,16 +23,17 @@ class CaseFailed(RuntimeError):
 MAX_SPEED = 1e5  # same runaway bound as simulate.Simulation.run
 
 
-def _check_trajectory(m: mujoco.MjModel, states: np.ndarray) -> None:
-    """Raise CaseFailed at the first recorded state (row k: time k h) that is non-finite or
-    runs away."""
+def _check_trajectory(m: mujoco.MjModel, states: np.ndarray,
+                      times: np.ndarray | None = None) -> None:
+    """Raise CaseFailed at the first recorded state (row k: time k h, or times[k]) that is
+    non-finite or runs away."""
     qvel = states[:, 1 + m.nq:1 + m.nq + m.nv]
     bad_finite = ~np.all(np.isfinite(states), axis=1)
     bad_speed = np.any(np.abs(qvel) > MAX_SPEED, axis=1)
     bad = bad_finite | bad_speed
     if np.any(bad):
         k = int(np.argmax(bad))
-        t = k * m.opt.timestep
+        t = k * m.opt.timestep if times is None else float(times[k])
         cause = ("non-finite acceleration or state" if bad_finite[k]
                  else f"a velocity exceeded {MAX_SPEED:g}")
         raise CaseFailed(f"simulation diverged at t = {t:.6g} s: {cause}")
@@ -74,11 +75,12 @@ def _peak(time: np.ndarray, values: np.ndarray) -> tuple[float, float]:
 
 
 def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray,
-              moments: str = "auto") -> dict[str, float]:
+              moments: str = "auto", times: np.ndarray | None = None) -> dict[str, float]:
     """Summary outputs of one case (SI, Bowman's axes and signs).
 
-    states, sensors: one row per time k h, k = 0..nstep (the initial state first). Peaks are
-    over every step, so none falls between output samples. Keys: head_omega_peak (|omega|,
+    states, sensors: one row per time k h, k = 0..nstep (the initial state first), or per
+    accepted step at `times` (s; error-controlled steps). Peaks are over every step, so none
+    falls between output samples. Keys: head_omega_peak (|omega|,
     rad/s) and its time _t, head_omega_<roll|pitch|yaw>_peak (|alpha|, |beta|, |gamma|, head
     axes), head_alpha_peak (|d omega/dt|, rad/s^2) and _t, neck_extension_peak and
     neck_compression_peak (m from l_eq) and _t, head_rel_<yaw|pitch|roll>_<min|max> (rad,
@@ -88,7 +90,7 @@ def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray,
     from ...laws.kinematics import C
 
     m = setup.model
-    time = np.arange(sensors.shape[0]) * m.opt.timestep
+    time = np.arange(sensors.shape[0]) * m.opt.timestep if times is None else np.asarray(times)
     out: dict[str, float] = {}
     omega = _sensor(m, sensors, "head_omega") @ C  # MuJoCo head frame -> Bowman body axes
     out["head_omega_peak"], out["head_omega_peak_t"] = _peak(time, np.linalg.norm(omega, axis=1))
@@ -197,6 +199,8 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
     m.opt.disableflags |= _RUN_FLAGS
     d = setup.data if setup.data is not None else mujoco.MjData(m)
     _local.warnings = []
+    if setup.tolerance is not None:
+        return _run_auto(sweep, index, setup, d)
     # Python callbacks (the reference laws, forcing through mjcb_control) are process-global
     # hooks bound to one case (run_chunk runs such sweeps one case at a time).
     with (_HOOKS if setup.callbacks is not None else contextlib.nullcontext()), \
@@ -215,6 +219,41 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
         said = "; ".join(dict.fromkeys(_local.warnings))
         return _row_failed(sweep, index, str(exc) + (f" (MuJoCo: {said})" if said else ""))
     return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out}
+
+
+def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> dict:
+    """run_case with error-controlled steps (timestep = "auto"): the C stepper from the case's
+    start to its duration on this thread (it releases the GIL, so a thread pool runs cases
+    side by side), the sensors recorded at every accepted step, and the summary's peaks taken
+    over those steps."""
+    from ...sim import adaptive
+
+    m = setup.model
+    mujoco.mj_setState(m, d, setup.state, FULL)
+    try:
+        steps = adaptive.run_adaptive(m, d, setup.duration, setup.tolerance, sensors=True)
+    except adaptive.StepFailure as exc:
+        said = "; ".join(dict.fromkeys(_local.warnings))
+        return _row_failed(sweep, index, f"simulation diverged at t = {exc.time:.6g} s: "
+                           f"{exc.cause}" + (f" (MuJoCo: {said})" if said else ""))
+    # rows in the layout of the fixed path's states (full physics), the start's other parts
+    # (plugin state and the like) kept: summarize reads time, qpos, qvel and act
+    traj = np.repeat(setup.state[None], steps.time.size, axis=0)
+    nq, nv, na = m.nq, m.nv, m.na
+    traj[:, 0] = steps.time
+    traj[:, 1:1 + nq] = steps.qpos
+    traj[:, 1 + nq:1 + nq + nv] = steps.qvel
+    traj[:, 1 + nq + nv:1 + nq + nv + na] = steps.act
+    try:
+        _check_trajectory(m, traj, steps.time)
+        if setup.forcing is not None:
+            _check_forced(setup.forcing, m, traj)
+        out = summarize(setup, traj, steps.sensordata, moments=sweep.moments, times=steps.time)
+    except CaseFailed as exc:
+        said = "; ".join(dict.fromkeys(_local.warnings))
+        return _row_failed(sweep, index, str(exc) + (f" (MuJoCo: {said})" if said else ""))
+    return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out,
+            "steps.accepted": steps.history.accepted, "steps.rejected": steps.history.rejections}
 
 
 def _warning(message: str) -> None:

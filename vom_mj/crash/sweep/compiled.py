@@ -114,16 +114,19 @@ def _blank(obj, fields):
     return out
 
 
-def forcing_config(forcing, joints: mujoco.MjModel, steps: int, timestep: float) -> dict:
+def forcing_config(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
+                   spacing: float | None = None) -> dict:
     """vom.forcing's config for `steps` + 1 steps of h, as model.plugin.add_forcing writes it
     (its default sampling: analytic prescriptions at the stage times k h/2), except that a
     table whose q, qdot and qacc are each constant is one row: the plugin's interpolation
     v_i + w (v_(i+1) - v_i) of a constant column is v_0 + 0.0 at every time, which is the row
-    (side impacts hold five of their six forced coordinates: the tables shrink sixfold)."""
+    (side impacts hold five of their six forced coordinates: the tables shrink sixfold).
+    spacing: knots every `spacing` s instead (error-controlled steps, add_forcing's)."""
     from ...model.plugin import forcing_config as config
 
     dofs = forcing.dofs(joints)
-    tables = [_one_row(t) for t in forcing.native_tables((steps + 1) * timestep, timestep)]
+    grid = timestep if spacing is None else 2.0 * float(spacing)  # native_tables: knots at grid/2
+    tables = [_one_row(t) for t in forcing.native_tables((steps + 1) * timestep, grid)]
     return config(tables, [f.offset for f in dofs])
 
 
@@ -208,7 +211,7 @@ def _template(key: bytes, build) -> tuple[Template, bool]:
 
 def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin", *,
                       timestep: float, root: int, root_joint: str,
-                      joints: mujoco.MjModel) -> CaseSetup:
+                      joints: mujoco.MjModel, spacing: float | None = None) -> CaseSetup:
     """scenarios.setup_forced on the plugin path (forcing None or native), from this thread's
     template of the case's structure: the same model and state, with no compile."""
     from ...model.plugin import add_forcing, config
@@ -219,7 +222,7 @@ def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "p
     options = {"root": root, "root_joint": root_joint, "timestep": timestep}
     configs = {"occupant": config(occ, refs)}
     if forcing is not None:
-        configs["forcing"] = forcing_config(forcing, joints, steps, timestep)
+        configs["forcing"] = forcing_config(forcing, joints, steps, timestep, spacing)
     names = tuple(forcing.names) if forcing is not None else ()
     key = structure_key(occ, options, names, tuple((k, _shape(c)) for k, c in configs.items()))
 
@@ -227,7 +230,7 @@ def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "p
         spec = _case_spec(occ, refs, path, options)
         if forcing is not None:
             add_forcing(spec, forcing, horizon=(steps + 1) * timestep, timestep=timestep,
-                        model=joints)
+                        model=joints, spacing=spacing)
         return Template(spec, configs)
 
     tpl, fresh = _template(key, build)

@@ -1,5 +1,5 @@
 """What a sweep needs from a scenario: one case ready to roll out (CaseSetup, with the summary
-sensors), the built-in scenario `free` (FreeRelease), the adapter of vom_mj.crash.scenario's
+sensors), the built-in scenario `free` (its FreeRelease lives in free.py), the adapter of vom_mj.crash.scenario's
 scenarios (LibraryScenario: forced motion, natively in C by vom.forcing or through the Python
 mjcb_control), the case-model builders they share (setup_from_occupant, setup_forced,
 setup_from_simulation; a cache of occupant specs), the scenario registry (scenario_object)."""
@@ -7,19 +7,16 @@ setup_from_simulation; a cache of occupant specs), the scenario registry (scenar
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
-import math
 import pickle
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from types import SimpleNamespace
-from typing import ClassVar
 
 import mujoco
 import numpy as np
-
-from ...occupant.units import ParameterError, convert
 
 
 @dataclass
@@ -38,6 +35,10 @@ class CaseSetup:
     path: str = "plugin"
     data: mujoco.MjData | None = None  # an MjData of `model` to roll out on (None: make one)
     forcing: object = None  # the vom_mj.sim.forcing.Forcing the case follows (checked after)
+    # error-controlled steps (timestep = "auto"): their tolerance, and the run's end time (s);
+    # None: nstep fixed steps through mujoco.rollout
+    tolerance: float | None = None
+    duration: float | None = None
 
 
 SENSOR_PREFIX = "sweep_"
@@ -64,115 +65,6 @@ def add_summary_sensors(spec: mujoco.MjSpec) -> None:
     add("neck_length", s.mjSENS_TENDONPOS, o.mjOBJ_TENDON, "neck")
 
 
-def _positive_number(key: str, value, unit: str) -> float:
-    """A setting > 0: a number (in `unit`) or, with a unit, text ("150 ms")."""
-    what = f"a number of {unit} or text with a unit, like '150 ms'," if unit else "a number"
-    try:
-        out = convert(value, unit) if isinstance(value, str) and unit else value
-    except Exception:  # noqa: BLE001 (pint's errors, AngleUnitError: one message)
-        out = None
-    if isinstance(out, bool) or not isinstance(out, (int, float)) or not out > 0 \
-            or not math.isfinite(out):
-        raise ParameterError(f"{key} = {value!r}: allowed is {what} > 0")
-    return float(out)
-
-
-class FreeRelease:
-    """Built-in scenario `free`: the default occupant released from a perturbed posture.
-
-    The chest starts pitched (chest_pitch_deg) with the whole body at rest except for a head
-    roll rate (head_roll_rate), which drives the neck into its stops; no forced motion, so it
-    runs natively on the plugin path. Settings (SI unless the key names the unit):
-    """
-
-    name = "free"
-    SETTINGS: ClassVar[dict[str, str]] = {
-        "duration": "run time, s (> 0)",
-        "timestep": "RK4 step, s (> 0)",
-        "n": "torso elements, 1..3",
-        "gravity": "gravity on, true/false",
-        "chest_pitch_deg": "initial chest pitch, deg (Bowman: forward is negative)",
-        "head_roll_rate": "initial head roll rate, rad/s",
-        "stop_scale": "factor on every stop stiffness and damping (> 0)",
-        "muscle_level": "neck muscle pre-tension as a fraction of the SPEC §4.5 maxima (0..1)",
-        "neck_k_scale": "factor on the neck-length Kelvin stiffness (> 0)",
-    }
-    DEFAULTS: ClassVar[dict[str, object]] = {"duration": 0.2, "timestep": 1e-4, "n": 3, "gravity": True,
-                "chest_pitch_deg": -20.0, "head_roll_rate": 20.0, "stop_scale": 1.0,
-                "muscle_level": 0.0, "neck_k_scale": 1.0}
-    # SPEC §4.5 maximum muscle levels: 17.5 ft lbf (N-T, N-H), 4.375 ft lbf (H-T), 210 lbf.
-    MAX_LEVELS: ClassVar[dict[str, float]] = {"nt": 17.5 * 1.3558179483314004, "nh": 17.5 * 1.3558179483314004,
-                  "ht": 4.375 * 1.3558179483314004, "neck": 210 * 4.4482216152605}
-
-    def __init__(self):
-        self._base = None
-
-    def keys(self) -> dict[str, str]:
-        return dict(self.SETTINGS)
-
-    def check(self, settings: dict) -> tuple[str, str] | None:
-        """(key, message) of the first setting unknown or refused (at its sweep value)."""
-        for key, value in settings.items():
-            if key not in self.SETTINGS:
-                return key, f"unknown scenario parameter; allowed are {', '.join(self.SETTINGS)}"
-            try:
-                self._values({key: value})
-            except ParameterError as exc:
-                return key, str(exc)
-        return None
-
-    def _values(self, settings: dict) -> dict:
-        v = {**self.DEFAULTS}
-        for key, value in settings.items():
-            if key not in self.SETTINGS:
-                raise ParameterError(f"{key}: unknown setting; allowed are {', '.join(self.SETTINGS)}")
-            v[key] = value
-        for key, unit in (("duration", "s"), ("timestep", "s"), ("stop_scale", ""),
-                          ("neck_k_scale", "")):
-            v[key] = _positive_number(key, v[key], unit)
-        if isinstance(v["n"], bool) or v["n"] not in (1, 2, 3):
-            raise ParameterError(f"n = {v['n']!r}: allowed values are 1, 2, 3")
-        level = v["muscle_level"]
-        if isinstance(level, bool) or not isinstance(level, (int, float)) \
-                or not 0.0 <= level <= 1.0:
-            raise ParameterError(f"muscle_level = {v['muscle_level']!r}: allowed range is 0..1")
-        if not isinstance(v["gravity"], bool):
-            raise ParameterError(f"gravity = {v['gravity']!r}: allowed values are true, false")
-        return v
-
-    def occupant(self, v: dict):
-        from ...occupant import parameters as params
-
-        if self._base is None:  # parsing the parameter file (pint) costs ~30 ms: once
-            self._base = params.default_occupant()
-        occ = self._base.truncated(int(v["n"]))
-        occ.gravity_on = v["gravity"]
-        for j in occ.joints + [occ.nt, occ.nh, occ.ht]:
-            for key in ("stop_bending_k", "stop_bending_c", "stop_twist_k", "stop_twist_c"):
-                setattr(j, key, [c * v["stop_scale"] for c in getattr(j, key)])
-        occ.neck.k = [c * v["neck_k_scale"] for c in occ.neck.k]
-        lv = v["muscle_level"]
-        occ.nt.muscle_bending.level = lv * self.MAX_LEVELS["nt"]
-        occ.nh.muscle_bending.level = lv * self.MAX_LEVELS["nh"]
-        occ.ht.muscle_twist.level = lv * self.MAX_LEVELS["ht"]
-        return occ  # model.build_spec validates it
-
-    def posture(self, occ, v: dict):
-        from ...sim.state import Posture
-
-        p = Posture.upright(occ)
-        p.euler[0, 1] = math.radians(v["chest_pitch_deg"])
-        p.euler[-1, 1] = math.radians(v["chest_pitch_deg"])
-        p.euler_rates[-1, 2] = v["head_roll_rate"]
-        return p
-
-    def setup(self, settings: dict, path: str = "plugin", build=None) -> CaseSetup:
-        v = self._values(settings)
-        occ = self.occupant(v)
-        return setup_from_occupant(occ, self.posture(occ, v), v["duration"], v["timestep"], path,
-                                   build=build)
-
-
 def _start(occ, posture, root: int, root_joint: str):
     """(elastic references, qpos, qvel) of a posture, as a Simulation takes them (SPEC §4.3:
     the posture at t = 0 is the elastic equilibrium). These depend on the tree and the posture
@@ -189,10 +81,19 @@ def _start(occ, posture, root: int, root_joint: str):
 
 
 def setup_from_occupant(occ, posture, duration: float, timestep: float, path: str = "plugin",
-                        root: int = 1, root_joint: str = "free", build=None) -> CaseSetup:
+                        root: int = 1, root_joint: str = "free", build=None,
+                        tolerance: float | None = None) -> CaseSetup:
     """A free-motion case (no forced coordinates) of an occupant from a posture; the elastic
     equilibrium is the starting posture (SPEC §4.3). build: a setup_forced-like builder of
-    the plugin path's model (sweep.compiled's; default: this compile)."""
+    the plugin path's model (sweep.compiled's; default: this compile). tolerance: run with
+    error-controlled steps (timestep is then the first step tried), the plugin path only."""
+    if tolerance is not None:
+        if path != "plugin":
+            raise ValueError(f"timestep = \"auto\": error-controlled steps run in C, on the "
+                             f"plugin path only (path = {path!r})")
+        fixed = setup_from_occupant(occ, posture, duration, timestep, path, root, root_joint,
+                                    build)
+        return dataclasses.replace(fixed, tolerance=float(tolerance), duration=float(duration))
     from ...laws.reference import Laws
     from ...model import mjcf as model_stage
     from ...occupant.geometry import muscle_elements
@@ -316,9 +217,21 @@ class LibraryScenario:
         options = {"root": 1, "root_joint": "free", **prep.forcing.model_options()}
         refs, qpos, qvel = _start(occ, prep.posture, options["root"], options["root_joint"])
         steps = round(scn.duration / scn.timestep)
-        return (build or setup_forced)(occ, refs, qpos, qvel, prep.forcing, steps, path,
-                                       timestep=scn.timestep,
-                                       joints=kinematic_model(occ, **options), **options)
+        auto = {}
+        if scn.tolerance is not None:  # timestep = "auto": tables on the variable steps' knots
+            from ...sim import adaptive
+
+            if path != "plugin":
+                raise ValueError(f"timestep = \"auto\": error-controlled steps run in C, on the "
+                                 f"plugin path only (path = {path!r})")
+            auto = {"spacing": adaptive.FORCING_SPACING}
+        setup = (build or setup_forced)(occ, refs, qpos, qvel, prep.forcing, steps, path,
+                                        timestep=scn.timestep,
+                                        joints=kinematic_model(occ, **options), **options, **auto)
+        if scn.tolerance is None:
+            return setup
+        return dataclasses.replace(setup, tolerance=float(scn.tolerance),
+                                   duration=float(scn.duration))
 
 
 def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> CaseSetup:
@@ -334,11 +247,12 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
 
 def setup_forced(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin", *,
                  timestep: float, root: int, root_joint: str,
-                 joints: mujoco.MjModel) -> CaseSetup:
+                 joints: mujoco.MjModel, spacing: float | None = None) -> CaseSetup:
     """A forced case: the occupant's model with the summary sensors (and, on the plugin path,
     its laws with the elastic references `refs` and the forcing `forcing` in C, tabulated for
     the nstep + 1 steps rollout takes) at the state qpos, qvel (t = 0, on the prescription).
-    joints: a compiled model with the same joints (the forced dofs are looked up in it)."""
+    joints: a compiled model with the same joints (the forced dofs are looked up in it).
+    spacing: the native tables' knot spacing (s; model.plugin.add_forcing), default h/2."""
     from ...laws.reference import Laws
     from ...occupant.geometry import muscle_elements
 
@@ -350,7 +264,7 @@ def setup_forced(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin
         from ...model.plugin import add_forcing
 
         add_forcing(spec, forcing, horizon=(steps + 1) * timestep, timestep=timestep,
-                    model=joints)
+                    model=joints, spacing=spacing)
     m = spec.compile()
     d = mujoco.MjData(m)
     if (m.nq, m.nv) != (joints.nq, joints.nv):
@@ -455,7 +369,15 @@ class _StageTable:
         return self.forcing.install(sim)
 
 
-_BUILTINS: dict[str, Callable[[], object]] = {"free": FreeRelease}
+def _free():
+    """The built-in `free` (free.py). free.py builds on this module (setup_from_occupant), so
+    the registry finds it by name when first asked, as it finds the scenario library."""
+    import importlib
+
+    return importlib.import_module(f"{__package__}.free").FreeRelease()
+
+
+_BUILTINS: dict[str, Callable[[], object]] = {"free": _free}
 
 
 def is_builtin(name: str) -> bool:

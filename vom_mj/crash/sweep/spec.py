@@ -329,13 +329,6 @@ def parse_sweep(doc: dict, source: str = "<sweep>", base: Path | None = None,
     if moments not in MOMENTS:
         raise SweepFileError(source, "moments", f"{moments!r}: allowed values are "
                              f"{', '.join(MOMENTS)}")
-    # error-controlled steps (timestep = "auto") run through Simulation, not mujoco.rollout
-    for key, values in [(f"set.{k}", [v]) for k, v in fixed.items() if k == "timestep"] + [
-            (f"parameters.{p.key}", p.args) for p in parameters
-            if p.key == "timestep" and p.kind in ("values", "choice")]:
-        if any(isinstance(v, str) and v.strip().lower() == "auto" for v in values):
-            raise SweepFileError(source, key, '"auto": sweeps take fixed steps only yet '
-                                 '(mujoco.rollout); give a fixed timestep, e.g. "0.1 ms"')
     sweep = Sweep(source=source, scenario=scenario, method=method, parameters=parameters,
                   fixed=tuple(fixed.items()), samples=int(samples), seed=int(seed), chunk=chunk,
                   moments=moments)
