@@ -13,7 +13,10 @@ and the end, since other work on the machine slows every figure):
 2. whole-pipeline throughput (run_sweep: build, roll out, summarise, write the CSV), 200 ms
    side impacts and 200 ms free releases, 1 and 2 threads, both ways and their ratio;
 3. RSS of one streamed sweep of `memory` short side cases (20 ms) compiled once: after 1,000
-   cases and at the end, and their ratio (flat: within 5%).
+   cases and at the end, and their ratio (flat: within 5%);
+4. error-controlled steps (timestep = "auto", the default tolerance and 1e-6) against the
+   fixed 0.1 ms, whole pipeline, 200 ms side impacts and free releases, 1 and 2 threads
+   (--auto: this section alone).
 """
 
 from __future__ import annotations
@@ -45,16 +48,17 @@ def rss_mb() -> float:
     return float("nan")
 
 
-def side(cases: int, duration: float = 0.2) -> sw.Sweep:
+def side(cases: int, duration: float = 0.2, **sets) -> sw.Sweep:
     return sw.parse_sweep({"scenario": "side", "method": "random", "samples": cases, "seed": 1,
-                           "set": {"duration": duration}, "moments": "none", "parameters": {
+                           "set": {"duration": duration, **sets}, "moments": "none",
+                           "parameters": {
                                "excitation.delta_v": {"distribution": "uniform", "low": 15.0,
                                                       "high": 23.0, "unit": "mph"}}})
 
 
-def free(cases: int) -> sw.Sweep:
+def free(cases: int, **sets) -> sw.Sweep:
     return sw.parse_sweep({"scenario": "free", "method": "random", "samples": cases, "seed": 1,
-                           "set": {"duration": 0.2}, "moments": "none", "parameters": {
+                           "set": {"duration": 0.2, **sets}, "moments": "none", "parameters": {
                                "head_roll_rate": {"distribution": "uniform", "low": 20.0,
                                                   "high": 60.0},
                                "muscle_level": {"distribution": "uniform", "low": 0.1,
@@ -150,6 +154,7 @@ def main() -> int:
     ap.add_argument("--cases", type=int, default=40, help="cases per throughput run")
     ap.add_argument("--memory", type=int, default=10_000, help="cases of the memory sweep")
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--auto", action="store_true", help="section 4 alone")
     args = ap.parse_args()
     r, n = max(1, args.repeats), (10 if args.quick else args.cases)
     mem_cases = 1200 if args.quick else args.memory
@@ -157,6 +162,10 @@ def main() -> int:
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
           f"MuJoCo {mujoco.__version__}")
 
+    if args.auto:
+        auto_section(n, r)
+        print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
+        return 0
     p = setup_profile(10 if args.quick else 30)
     print("\n1. one side case (200 ms, 2,000 RK4 steps), one thread, medians over cases (ms):")
     print(f"   scenario: load {p['load']:.2f}, prepare (excitation, initial posture) "
@@ -184,8 +193,24 @@ def main() -> int:
     print(f"\n3. RSS of one streamed sweep of {mem_cases} side cases of 20 ms (compiled once, "
           f"2 threads): {m['first']:.0f} MB after {m['first_n']} cases, {m['last']:.0f} MB "
           f"after {mem_cases} ({m['last'] / m['first'] - 1:+.1%}); {m['rate']:.0f} cases/s")
+    auto_section(n, r)
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     return 0
+
+
+def auto_section(n: int, r: int) -> None:
+    from vom_mj.sim.adaptive import DEFAULT_TOLERANCE
+
+    print(f"\n4. error-controlled steps against fixed 0.1 ms steps, whole pipeline, {n} cases of "
+          f"200 ms (compiled once), medians of {r} runs, crashes/s:")
+    print(f"   sweep   threads  fixed 0.1 ms  auto {DEFAULT_TOLERANCE:g}  ratio  auto 1e-6  ratio")
+    for label, make in (("side", side), ("free", free)):
+        for threads in (1, 2):
+            fixed = throughput(make(n), threads, r, once=True)
+            auto = throughput(make(n, timestep="auto"), threads, r, once=True)
+            loose = throughput(make(n, timestep="auto", tolerance=1e-6), threads, r, once=True)
+            print(f"   {label:6s}  {threads:7d}  {fixed:12.1f}  {auto:9.1f}  {auto / fixed:5.2f}x"
+                  f"  {loose:9.1f}  {loose / fixed:5.2f}x")
 
 
 if __name__ == "__main__":
