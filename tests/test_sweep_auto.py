@@ -5,6 +5,7 @@ path, the warp engine)."""
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
 
@@ -12,7 +13,9 @@ import click
 import mujoco
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
+from vom_mj.cli import main
 from vom_mj.crash import sweep as sw
 from vom_mj.crash.sweep import cases
 from vom_mj.crash.sweep.scenarios import FULL, scenario_object
@@ -104,3 +107,33 @@ def test_warp_engine_refuses_auto_sweeps():
 
     with pytest.raises(click.UsageError, match="error-controlled steps"):
         warp_engine.check(free_sweep(timestep="auto", duration=0.01), device="cpu")
+
+
+SPEC = """scenario = "free"
+method = "grid"
+[set]
+duration = 0.02
+[parameters]
+timestep = { values = ["auto", 0.0001] }
+head_roll_rate = { values = [20.0, 45.0] }
+"""
+
+
+def test_vom_sweep_writes_auto_and_fixed_rows_and_refuses_the_reference_path(tmp_path):
+    spec = tmp_path / "mix.toml"
+    spec.write_text(SPEC, encoding="utf-8")
+    out = tmp_path / "t.csv"
+    res = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(out), "--threads", "2"])
+    assert res.exit_code == 0, res.output
+    rows = list(csv.DictReader(out.open(encoding="utf-8")))
+    assert [r["in.timestep"] for r in rows] == ["auto", "auto", "0.0001", "0.0001"]
+    assert all(r["status"] == "ok" for r in rows)
+    assert int(rows[1]["steps.accepted"]) > 0 and rows[3]["steps.accepted"] == ""
+    # the same case on both steps: the head-relative roll extreme within 0.01 deg
+    assert abs(float(rows[1]["max.head_rel_roll (deg)"])
+               - float(rows[3]["max.head_rel_roll (deg)"])) < 0.01
+    refused = tmp_path / "r.csv"
+    res = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(refused), "--path",
+                                    "reference"])
+    assert res.exit_code == 2 and "error-controlled steps" in res.output
+    assert not refused.exists()
