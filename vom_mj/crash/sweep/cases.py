@@ -163,6 +163,19 @@ def _setup_case(sweep: Sweep, index: int, path: str) -> CaseSetup | str:
         return f"bad parameter: {exc}"
 
 
+def takes_auto_steps(sweep: Sweep) -> bool:
+    """Whether the sweep's cases take error-controlled steps (timestep = "auto"), judged on the
+    first of its first 8 cases whose settings are valid (a bad case fails in its row); from
+    the settings alone, so engines that cannot take them refuse before anything is built."""
+    adapter = scenario_object(sweep.scenario)
+    for index in range(min(sweep.size, 8)):
+        try:
+            return adapter.tolerance(sweep.settings(index)) is not None
+        except (ValueError, RuntimeError, KeyError, TypeError):
+            continue
+    return False
+
+
 _local = threading.local()
 _HOOKS = threading.Lock()
 _B = mujoco.mjtDisableBit

@@ -17,6 +17,7 @@ import click
 
 from ...report import outputs
 from . import warp_engine
+from .cases import takes_auto_steps
 from .engines import ENGINES
 from .progress import progress as show_progress
 from .scenarios import is_builtin
@@ -99,22 +100,6 @@ class _Refused(click.ClickException):
     exit_code = 2
 
 
-def _check_reference(sweep: Sweep) -> None:
-    """Refuse --path reference for a sweep on error-controlled steps (they run in C, on the
-    plugin path), judged on the first case that builds, before --out is touched."""
-    from . import cases
-
-    for index in range(min(sweep.size, 8)):
-        setup = cases._setup_case(sweep, index, "plugin")
-        if isinstance(setup, str):
-            continue  # a bad case fails in its row
-        if setup.tolerance is not None:
-            raise click.UsageError('--path reference: this sweep takes error-controlled steps '
-                                   '(timestep = "auto"), which run in C on the plugin path: '
-                                   "drop --path reference, or give a fixed timestep")
-        return
-
-
 @click.command("sweep")
 @click.argument("spec_file", type=click.Path(exists=True, dir_okay=False))
 @click.option("--out", type=click.Path(dir_okay=False), default=None,
@@ -163,8 +148,11 @@ def sweep_command(spec_file, out, threads, engine, workers, scheduler, path, res
         # refused here, before --out is touched (run_warp checks again for library callers)
         options = {"device": device or "cpu", "precision": precision or "float32"}
         warp_engine.check(sweep, path, options["device"])
-    elif path == "reference":
-        _check_reference(sweep)
+    elif path == "reference" and takes_auto_steps(sweep):
+        # refused before --out is touched: error-controlled steps run in C (plugin path)
+        raise click.UsageError('--path reference: this sweep takes error-controlled steps '
+                               '(timestep = "auto"), which run in C on the plugin path: '
+                               "drop --path reference, or give a fixed timestep")
     if threads is None:
         threads = 1 if engine == "dask" else (os.cpu_count() or 1)
     t0 = time.perf_counter()

@@ -113,6 +113,11 @@ class FreeRelease:
             raise ParameterError(f"gravity = {v['gravity']!r}: allowed values are true, false")
         return v
 
+    def tolerance(self, settings: dict) -> float | None:
+        """The error-controlled steps' tolerance of a case with these settings (None: fixed
+        steps)."""
+        return self._values(settings)["tolerance"]
+
     def occupant(self, v: dict):
         from ...occupant import parameters as params
 

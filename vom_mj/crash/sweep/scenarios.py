@@ -207,6 +207,11 @@ class LibraryScenario:
                 return key, str(exc)
         return next(iter(settings), "set"), whole
 
+    def tolerance(self, settings: dict) -> float | None:
+        """The error-controlled steps' tolerance of a case with these settings (None: fixed
+        steps), from the scenario file and settings alone (nothing built)."""
+        return self.load(settings).tolerance
+
     def setup(self, settings: dict, path: str = "plugin", build=None) -> CaseSetup:
         # The scenario's checks and initial posture, without its Simulation; build (default
         # setup_forced: a compile per case) makes the case's model with the forcing tables.

@@ -75,13 +75,12 @@ def _check_model(sweep: Sweep) -> None:
     from ...sim.warp_forcing import check_integrator
     from ...sim.warp_path import check_model
 
+    if cases.takes_auto_steps(sweep):
+        raise click.UsageError(f"--engine warp: scenario {sweep.scenario!r} takes "
+                               "error-controlled steps (timestep = \"auto\"), which MuJoCo "
+                               "Warp has no stepper for: give a fixed timestep, or use "
+                               "--engine local")
     for index in range(min(sweep.size, 8)):
-        probe = cases._setup_case(sweep, index, "plugin")
-        if not isinstance(probe, str) and probe.tolerance is not None:
-            raise click.UsageError(f"--engine warp: scenario {sweep.scenario!r} takes "
-                                   "error-controlled steps (timestep = \"auto\"), which MuJoCo "
-                                   "Warp has no stepper for: give a fixed timestep, or use "
-                                   "--engine local")
         setup = cases._setup_case(sweep, index, "reference")
         if isinstance(setup, str):
             continue  # a bad case fails in its row
