@@ -23,17 +23,16 @@ class CaseFailed(RuntimeError):
 MAX_SPEED = 1e5  # same runaway bound as simulate.Simulation.run
 
 
-def _check_trajectory(m: mujoco.MjModel, states: np.ndarray,
-                      times: np.ndarray | None = None) -> None:
-    """Raise CaseFailed at the first recorded state (row k: time k h, or times[k]) that is
-    non-finite or runs away."""
+def _check_trajectory(m: mujoco.MjModel, states: np.ndarray) -> None:
+    """Raise CaseFailed at the first recorded state (row k: time k h) that is non-finite or
+    runs away."""
     qvel = states[:, 1 + m.nq:1 + m.nq + m.nv]
     bad_finite = ~np.all(np.isfinite(states), axis=1)
     bad_speed = np.any(np.abs(qvel) > MAX_SPEED, axis=1)
     bad = bad_finite | bad_speed
     if np.any(bad):
         k = int(np.argmax(bad))
-        t = k * m.opt.timestep if times is None else float(times[k])
+        t = k * m.opt.timestep
         cause = ("non-finite acceleration or state" if bad_finite[k]
                  else f"a velocity exceeded {MAX_SPEED:g}")
         raise CaseFailed(f"simulation diverged at t = {t:.6g} s: {cause}")
@@ -229,8 +228,7 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
             _check_forced(setup.forcing, m, traj)
         out = summarize(setup, traj, sensors[0], moments=sweep.moments)
     except CaseFailed as exc:
-        said = "; ".join(dict.fromkeys(_local.warnings))
-        return _row_failed(sweep, index, str(exc) + (f" (MuJoCo: {said})" if said else ""))
+        return _row_failed_here(sweep, index, str(exc))
     return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out}
 
 
@@ -245,10 +243,9 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
     mujoco.mj_setState(m, d, setup.state, FULL)
     try:
         steps = adaptive.run_adaptive(m, d, setup.duration, setup.tolerance, sensors=True)
-    except adaptive.StepFailure as exc:
-        said = "; ".join(dict.fromkeys(_local.warnings))
-        return _row_failed(sweep, index, f"simulation diverged at t = {exc.time:.6g} s: "
-                           f"{exc.cause}" + (f" (MuJoCo: {said})" if said else ""))
+    except adaptive.StepFailure as exc:  # it also stops non-finite and runaway states
+        return _row_failed_here(sweep, index,
+                                f"simulation diverged at t = {exc.time:.6g} s: {exc.cause}")
     # rows in the layout of the fixed path's states (full physics), the start's other parts
     # (plugin state and the like) kept: summarize reads time, qpos, qvel and act
     traj = np.repeat(setup.state[None], steps.time.size, axis=0)
@@ -258,15 +255,19 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
     traj[:, 1 + nq:1 + nq + nv] = steps.qvel
     traj[:, 1 + nq + nv:1 + nq + nv + na] = steps.act
     try:
-        _check_trajectory(m, traj, steps.time)
         if setup.forcing is not None:
             _check_forced(setup.forcing, m, traj)
         out = summarize(setup, traj, steps.sensordata, moments=sweep.moments, times=steps.time)
     except CaseFailed as exc:
-        said = "; ".join(dict.fromkeys(_local.warnings))
-        return _row_failed(sweep, index, str(exc) + (f" (MuJoCo: {said})" if said else ""))
+        return _row_failed_here(sweep, index, str(exc))
     return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out,
             "steps.accepted": steps.history.accepted, "steps.rejected": steps.history.rejections}
+
+
+def _row_failed_here(sweep: Sweep, index: int, reason: str) -> dict:
+    """_row_failed with the MuJoCo warnings this thread's case raised added to the reason."""
+    said = "; ".join(dict.fromkeys(getattr(_local, "warnings", [])))
+    return _row_failed(sweep, index, reason + (f" (MuJoCo: {said})" if said else ""))
 
 
 def _warning(message: str) -> None:
