@@ -65,8 +65,9 @@ typedef struct {
  * (capacity x nv), act and act_dot (capacity x na), the step taken h (capacity) and the number
  * of rejected tries before it (capacity). qacc and act_dot are the derivatives at the row's
  * state (the FSAL stage), for Hermite resampling. sensordata (capacity x nsensordata, or NULL:
- * none) gets the model's sensors at each accepted step, so peaks can be read from every step. On return d holds the last accepted state
- * with its forward dynamics computed (sensors skipped). Returns s->status. */
+ * none) gets the model's sensors at each accepted step, so peaks can be read from every step.
+ * On return d holds the last accepted state with its forward dynamics computed (sensors
+ * skipped). Returns s->status. */
 VOM_EXPORT int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time,
                                  double* qpos, double* qvel, double* act, double* qacc,
                                  double* act_dot, double* hist_h, int* hist_rejected,

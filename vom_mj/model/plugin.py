@@ -333,7 +333,7 @@ def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | 
     h = float(timestep if timestep is not None else spec.option.timestep)
     dofs = forcing.dofs(model if model is not None else spec.compile())
     # native_tables samples on a grid of half its step
-    tables = forcing.native_tables(horizon, h if spacing is None else 2.0 * float(spacing))
+    tables = forcing.native_tables(horizon, h, spacing)
     spec.activate_plugin(FORCING_NAME)
     instance = spec.add_plugin(name=FORCING_INSTANCE, plugin_name=FORCING_NAME, active=True)
     instance.config = forcing_config(tables, [f.offset for f in dofs])

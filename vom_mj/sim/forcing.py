@@ -163,15 +163,17 @@ class Forcing:
         cols = [p.sample(t) for p in self.prescriptions.values()]
         return tuple(np.column_stack([c[k] for c in cols]) for k in range(3))
 
-    def native_tables(self, horizon: float, timestep: float) -> list[tuple[np.ndarray, ...]]:
+    def native_tables(self, horizon: float, timestep: float,
+                      spacing: float | None = None) -> list[tuple[np.ndarray, ...]]:
         """What the C forcing carries (vom.forcing; vom_mj.model.plugin.add_forcing): per forced
         coordinate, in the order of `names`, a table (t, q, qdot, qacc) in SI covering
         [0, horizon] s. A Constant is one row (constant for all t); a Table keeps its own
         knots (the C code interpolates as Table.__call__ does); any other prescription (Function,
         SplineTable) is sampled at t = k h/2, k = 0..K with K h/2 >= horizon: the stage times
-        of RK4 steps of h from t = 0, so the C forcing equals it at every stage to round-off.
+        of RK4 steps of h from t = 0, so the C forcing equals it at every stage to round-off;
+        spacing: sampled every `spacing` s instead (variable steps, sim.adaptive.FORCING_SPACING).
         ForcingError if a table does not cover [0, horizon]."""
-        h = float(timestep)
+        h = float(timestep) if spacing is None else 2.0 * float(spacing)
         if not (math.isfinite(h) and h > 0):
             raise ForcingError(f"{self.where}: timestep = {timestep!r}: allowed range is > 0 s")
         if not (math.isfinite(horizon) and horizon >= 0):

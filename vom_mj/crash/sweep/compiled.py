@@ -125,8 +125,8 @@ def forcing_config(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
     from ...model.plugin import forcing_config as config
 
     dofs = forcing.dofs(joints)
-    grid = timestep if spacing is None else 2.0 * float(spacing)  # native_tables: knots at grid/2
-    tables = [_one_row(t) for t in forcing.native_tables((steps + 1) * timestep, grid)]
+    tables = [_one_row(t)
+              for t in forcing.native_tables((steps + 1) * timestep, timestep, spacing)]
     return config(tables, [f.offset for f in dofs])
 
 

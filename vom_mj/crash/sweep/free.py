@@ -26,7 +26,7 @@ def _positive_number(key: str, value, unit: str) -> float:
 
 def _steps(timestep, tolerance) -> tuple[object, float | None]:
     """(timestep, tolerance) of the free scenario's settings: timestep "auto" takes
-    error-controlled steps (first step tried: the default 0.1 ms) at `tolerance` (default
+    error-controlled steps (first step tried: the default fixed step) at `tolerance` (default
     sim.adaptive.DEFAULT_TOLERANCE); a tolerance with fixed steps is refused."""
     from ...sim import adaptive
 
@@ -36,7 +36,7 @@ def _steps(timestep, tolerance) -> tuple[object, float | None]:
                                            else tolerance)
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
-        return FreeRelease.FIRST_STEP, tol
+        return FreeRelease.DEFAULTS["timestep"], tol  # the first step tried
     if tolerance is not None:
         raise ParameterError(f"tolerance = {tolerance!r}: only with timestep = \"auto\" (the "
                              "error-controlled steps); fixed steps take none")
@@ -68,7 +68,6 @@ class FreeRelease:
                 "n": 3, "gravity": True,
                 "chest_pitch_deg": -20.0, "head_roll_rate": 20.0, "stop_scale": 1.0,
                 "muscle_level": 0.0, "neck_k_scale": 1.0}
-    FIRST_STEP = 1e-4  # s: the first step an error-controlled case tries
     # SPEC §4.5 maximum muscle levels: 17.5 ft lbf (N-T, N-H), 4.375 ft lbf (H-T), 210 lbf.
     MAX_LEVELS: ClassVar[dict[str, float]] = {"nt": 17.5 * 1.3558179483314004, "nh": 17.5 * 1.3558179483314004,
                   "ht": 4.375 * 1.3558179483314004, "neck": 210 * 4.4482216152605}

@@ -1,7 +1,7 @@
 """What a sweep needs from a scenario: one case ready to roll out (CaseSetup, with the summary
-sensors), the built-in scenario `free` (its FreeRelease lives in free.py), the adapter of vom_mj.crash.scenario's
-scenarios (LibraryScenario: forced motion, natively in C by vom.forcing or through the Python
-mjcb_control), the case-model builders they share (setup_from_occupant, setup_forced,
+sensors), the built-in scenario `free` (its FreeRelease lives in free.py), the adapter of
+vom_mj.crash.scenario's scenarios (LibraryScenario: forced motion, natively in C by
+vom.forcing or through the Python mjcb_control), the case-model builders they share (setup_from_occupant, setup_forced,
 setup_from_simulation; a cache of occupant specs), the scenario registry (scenario_object)."""
 
 from __future__ import annotations
