@@ -326,6 +326,62 @@ def test_decimal_and_base64_tables_read_the_same(occ):
     np.testing.assert_array_equal(_steps(m1, x0, 100), _steps(m2, x0, 100))
 
 
+# Three free masses on slides, each forced: the forced accelerations are the tables' qacc.
+SLIDES = """
+<mujoco>
+  <option gravity="0 0 0"><flag contact="disable"/></option>
+  <worldbody>
+    <body name="a"><joint name="a" type="slide" axis="1 0 0"/><geom size="0.1" mass="2"/></body>
+    <body name="b"><joint name="b" type="slide" axis="0 1 0"/><geom size="0.1" mass="3"/></body>
+    <body name="c"><joint name="c" type="slide" axis="0 0 1"/><geom size="0.1" mass="5"/></body>
+  </worldbody>
+</mujoco>
+"""
+
+
+def test_plugin_lookup_is_the_python_tables_on_even_uneven_and_one_row_tables(warnings):
+    # vom_forcing_search guesses the knot from the spacing and checks it (bisection else): an
+    # uneven table must read as numpy's searchsorted does, at knots, beside them (1 ulp) and
+    # between, in any order of times (an adaptive step's stages go back after a rejection).
+    rng = np.random.default_rng(7)
+    t_uneven = np.concatenate([[0.0], np.cumsum(rng.exponential(1e-4, 300))])
+    t_uneven[100:110] = t_uneven[100] + np.arange(10) * 1e-9   # a cluster of close knots
+    t_uneven[110:] += 1e-9 * 10
+    t_even = np.arange(401) * 5e-6
+    end = min(t_uneven[-1], t_even[-1])
+    tabs = []
+    for t in (t_uneven, t_even):
+        qa = rng.normal(size=t.size)
+        tabs.append((t, np.zeros(t.size), np.zeros(t.size), qa))
+    tabs.append((np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1)))
+    spec = mujoco.MjSpec.from_string(SLIDES)
+    spec.activate_plugin(plugin.FORCING_NAME)
+    inst = spec.add_plugin(name="f", plugin_name=plugin.FORCING_NAME, active=True)
+    inst.config = plugin.forcing_config(tabs, [0.0, 0.0, 0.0])
+    for joint in "abc":
+        act = spec.add_actuator(name=joint, target=joint)
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.gainprm[0] = 0.0
+        act.plugin.plugin_name = plugin.FORCING_NAME
+        act.plugin.name = "f"
+        act.plugin.active = True
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    probes = np.concatenate([t_even, t_even[:-1] + 2.5e-6, t_uneven, t_uneven[:-1] + 3e-7,
+                             np.nextafter(t_uneven, np.inf), np.nextafter(t_uneven, -np.inf),
+                             np.nextafter(t_even, np.inf), np.nextafter(t_even, -np.inf),
+                             rng.uniform(0.0, end, 500)])
+    probes = rng.permutation(probes[(probes >= 0.0) & (probes <= end)])
+    expected = np.array([[Table(*tab)(x)[2] for tab in tabs[:2]] for x in probes])
+    got = np.empty_like(expected)
+    for i, x in enumerate(probes):
+        d.time = x
+        mujoco.mj_forward(m, d)
+        got[i] = d.qacc[:2]
+        assert d.qacc[2] == 0.0
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
+
+
 # -- what the C side reports --------------------------------------------------------------------
 
 @pytest.fixture

@@ -93,7 +93,7 @@ static void forcing_clear(Forcing* f) {
   free(f->rhs);
   free(f->sol);
   free(f->sqrtinvd);
-  free(f->cursor);
+  free(f->rate);
   free(f->A);
   free(f->b);
 }
@@ -144,9 +144,9 @@ static Forcing* forcing_new(const mjModel* m, int instance, char* err, size_t ne
   f->A = (mjtNum*)calloc((size_t)(k * k), sizeof(mjtNum));
   f->b = (mjtNum*)calloc((size_t)k, sizeof(mjtNum));
   f->sqrtinvd = (mjtNum*)calloc((size_t)nv, sizeof(mjtNum));
-  f->cursor = (int*)calloc((size_t)k, sizeof(int));
+  f->rate = (double*)calloc((size_t)k, sizeof(double));
   if (!f->actuator || !f->outadr || !f->dof || !f->qposadr || !f->first || !f->count ||
-      !f->other || !f->rhs || !f->sol || !f->A || !f->b || !f->sqrtinvd || !f->cursor) {
+      !f->other || !f->rhs || !f->sol || !f->A || !f->b || !f->sqrtinvd || !f->rate) {
     snprintf(err, nerr, PLUGIN_NAME ": out of memory");
     goto fail;
   }
@@ -238,7 +238,9 @@ static Forcing* forcing_new(const mjModel* m, int instance, char* err, size_t ne
   }
   for (j = 0; j < k; j++) {
     const double* t = f->t + f->first[j];
-    for (int i = 1; i < f->count[j]; i++) {
+    int n = f->count[j];
+    if (n > 1) f->rate[j] = (n - 1) / (t[n - 1] - t[0]);
+    for (int i = 1; i < n; i++) {
       if (!(t[i] > t[i - 1])) {
         snprintf(err, nerr, PLUGIN_NAME ": config 'time' of actuator '%s': times must be strictly "
                  "increasing (row %d: %.17g after %.17g)", actuator_name(m, f->actuator[j]), i,
@@ -290,15 +292,17 @@ fail:
 /* ------------------------------------------------------------------------------------------ */
 /* evaluation */
 
-/* The first knot of coordinate j with t >= x (numpy searchsorted, side left): the last
- * answer or one of the next two (stage times only move forward within a run), else bisection. */
-static int first_at_or_after(Forcing* f, int j, double x) {
+int vom_forcing_search(const Forcing* f, int j, double x) {
   int n = f->count[j];
   const double* t = f->t + f->first[j];
-  for (int lo = f->cursor[j]; lo <= f->cursor[j] + 2 && lo <= n; lo++) {
-    if ((lo == 0 || t[lo - 1] < x) && (lo == n || t[lo] >= x)) {
-      f->cursor[j] = lo;
-      return lo;
+  /* the answer lo satisfies t[lo - 1] < x <= t[lo] (t[-1] = -inf, t[n] = +inf); an adaptive
+   * step's stages jump many knots and go back after a rejection, so no cursor: a guess from
+   * the spacing, its neighbours, then bisection */
+  if (n > 1) {
+    double g = ceil((x - t[0]) * f->rate[j]);
+    int guess = g < 0.0 ? 0 : (g > n ? n : (int)g);
+    for (int lo = guess > 0 ? guess - 1 : 0; lo <= guess + 1 && lo <= n; lo++) {
+      if ((lo == 0 || t[lo - 1] < x) && (lo == n || t[lo] >= x)) return lo;
     }
   }
   int lo = 0, hi = n;
@@ -307,17 +311,16 @@ static int first_at_or_after(Forcing* f, int j, double x) {
     if (t[mid] < x) lo = mid + 1;
     else hi = mid;
   }
-  f->cursor[j] = lo;
   return lo;
 }
 
 /* Linear interpolation of column `v` of coordinate j's table at time x (Table.__call__). */
-static double lookup(Forcing* f, int j, const double* v, double x) {
+static double lookup(const Forcing* f, int j, const double* v, double x) {
   int n = f->count[j];
   const double* t = f->t + f->first[j];
   v += f->first[j];
   if (n == 1) return v[0];
-  int i = first_at_or_after(f, j, x) - 1;
+  int i = vom_forcing_search(f, j, x) - 1;
   if (i < 0) i = 0;
   if (i > n - 2) i = n - 2;
   double w = (x - t[i]) / (t[i + 1] - t[i]);
@@ -538,10 +541,7 @@ static void forcing_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_d
     *f = *fresh;  /* f's address is what d->plugin_data holds: keep it */
     free(fresh);
   }
-  if (f) {
-    f->warned_initial = f->warned_range = f->warned_constraint = 0;
-    memset(f->cursor, 0, sizeof(int) * (size_t)f->k);
-  }
+  if (f) f->warned_initial = f->warned_range = f->warned_constraint = 0;
 }
 
 static void forcing_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {

@@ -31,12 +31,19 @@ typedef struct {
   mjtNum* rhs;        /* (k + 1) x nv: unit vectors on F, then f0 */
   mjtNum* sol;        /* (k + 1) x nv: D^-1/2 L^-T rhs (M = L' D L) */
   mjtNum* sqrtinvd;   /* nv: D^-1/2 */
-  int* cursor;        /* per coordinate: the last lookup's first knot >= t */
+  double* rate;       /* per coordinate: knots per second, (count - 1) / (t_last - t_first), the
+                       * first guess of vom_forcing_search (0 for a one-row table) */
   mjtNum* A;          /* k x k */
   mjtNum* b;          /* k */
   /* one warning per mjData for each kind of trouble */
   int warned_initial, warned_range, warned_constraint;
 } Forcing;
+
+/* The first knot of coordinate j's table whose time is >= x (numpy searchsorted, side left):
+ * 0..count[j]. Exact for any table; O(1) for evenly spaced knots (what vom_mj/model/plugin.py
+ * writes), whose index is guessed from the spacing and checked, else bisection. Changes nothing,
+ * so the stepper (plugins/stepper/) calls it on a const instance. */
+int vom_forcing_search(const Forcing* f, int j, double x);
 
 /* Register vom.forcing with MuJoCo (register.c calls it when the library is loaded). */
 void vom_forcing_register(void);

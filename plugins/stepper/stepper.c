@@ -182,11 +182,9 @@ static void prescribed(const Forcing* f, int j, double x, double* q, double* qd)
     *qd = V[0];
     return;
   }
-  int lo = 0, hi = n - 1;
-  while (hi - lo > 1) {
-    int mid = (lo + hi) / 2;
-    if (t[mid] <= x) lo = mid; else hi = mid;
-  }
+  int lo = vom_forcing_search(f, j, x) - 1;  /* t[lo] < x <= t[lo + 1] */
+  lo = lo < 0 ? 0 : (lo > n - 2 ? n - 2 : lo);
+  int hi = lo + 1;
   double h = t[hi] - t[lo], s = (x - t[lo]) / h;
   s = s < 0.0 ? 0.0 : (s > 1.0 ? 1.0 : s);
   double s2 = s * s, s3 = s2 * s;
