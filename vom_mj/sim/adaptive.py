@@ -29,6 +29,7 @@ import mujoco
 import numpy as np
 
 from ..model.registration import library_path, load
+from . import timers
 
 # Chosen with scripts/step_accuracy.py: every library scenario's head angles within 0.01 deg of
 # a fixed h = 0.025 ms run (README, "timestep = auto"). `frontal`, the most sensitive, sets it:
@@ -218,8 +219,9 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
         pointers = [a.ctypes.data_as(_P) for a in arrays]
         rows_h, rows_r = hist_h.ctypes.data_as(_P), hist_r.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
         clock = time.perf_counter()
-        status = fn(m._address, d._address, ctypes.byref(s), *pointers, rows_h, rows_r,
-                    rows_s.ctypes.data_as(_P) if ns else None)
+        with timers.paused():
+            status = fn(m._address, d._address, ctypes.byref(s), *pointers, rows_h, rows_r,
+                        rows_s.ctypes.data_as(_P) if ns else None)
         c_seconds += time.perf_counter() - clock
         k = s.rows
         parts.append(tuple(a[:k] for a in arrays))

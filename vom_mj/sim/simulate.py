@@ -23,7 +23,7 @@ from ..laws.reference import Laws, References
 from ..model import mjcf as model_stage
 from ..occupant.geometry import geometry
 from ..occupant.parameters import Occupant
-from . import adaptive
+from . import adaptive, timers
 from . import state as state_stage
 
 
@@ -191,16 +191,18 @@ def integrate(m: mujoco.MjModel, d: mujoco.MjData, steps: int, progress=None,
     suffix = f" ({what})" if what else ""
     mujoco.mj_forward(m, d)
     t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
-    for k in range(1, steps + 1):
-        mujoco.mj_step(m, d)
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not (
-                np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
-            raise SimulationDiverged(float(t[k - 1]), "non-finite acceleration or state" + suffix)
-        if np.max(np.abs(d.qvel)) > 1e5:
-            raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5" + suffix)
-        t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
-        if progress is not None:
-            progress(1)
+    with timers.paused():
+        for k in range(1, steps + 1):
+            mujoco.mj_step(m, d)
+            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not (
+                    np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
+                raise SimulationDiverged(float(t[k - 1]),
+                                         "non-finite acceleration or state" + suffix)
+            if np.max(np.abs(d.qvel)) > 1e5:
+                raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5" + suffix)
+            t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
+            if progress is not None:
+                progress(1)
     return Trajectory(t, qpos, qvel, act)
 
 
