@@ -55,6 +55,7 @@ from vom_mj.crash import scenario as scenario_lib
 from vom_mj.crash import sweep as sw
 from vom_mj.crash.sweep.cases import _RUN_FLAGS
 from vom_mj.crash.sweep.engines import _capture_warnings
+from vom_mj.sim import timers
 
 DURATION = 0.2
 LOOSE_TOLERANCE = 1e-6
@@ -108,13 +109,13 @@ def one_run(path: str):
 def rollout_case(setup: sw.CaseSetup):
     """A callable that rolls the case out once on this thread (its hooks installed) as a
     sweep does: sweep.run_case's run flags, MuJoCo's diagnostic timers off
-    (sweep.engine_timers_off)."""
+    (vom_mj.sim.timers)."""
     roller = mujoco.rollout.Rollout(nthread=0)
     setup.model.opt.disableflags |= _RUN_FLAGS
     data = mujoco.MjData(setup.model)
 
     def run():
-        with sw.engine_timers_off(), \
+        with timers.paused(), \
                 setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext():
             roller.rollout(setup.model, data, setup.state[None], nstep=setup.nstep)
 
@@ -187,7 +188,7 @@ def example_case_costs(sweep: sw.Sweep, cases: int) -> dict[str, float]:
     """Medians over `cases` cases of the example sweep (each case new: its own delta-v and
     pulse) of the Python setup, the rollout and the whole case (sweep.run_case), one thread."""
     adapter = sw.scenario_object(sweep.scenario)
-    with sw.engine_timers_off():
+    with timers.paused():
         return _example_case_costs(sweep, cases, adapter)
 
 
@@ -223,7 +224,7 @@ def _rollout_runner(m: mujoco.MjModel, qpos, qvel, act, nstep: int):
     roller = mujoco.rollout.Rollout(nthread=0)
 
     def run() -> float:
-        with sw.engine_timers_off():
+        with timers.paused():
             t0 = time.perf_counter()
             roller.rollout(m, d, state[None], nstep=nstep)
             return time.perf_counter() - t0
@@ -272,7 +273,7 @@ def time_split(repeats: int) -> dict[str, float]:
 
         def run() -> float:
             sim_.set_state(*starts[id(sim_)], time=0.0)
-            with sw.engine_timers_off():
+            with timers.paused():
                 last[key] = adaptive.run_adaptive(sim_.m, sim_.d, DURATION, **options_)
             return last[key].c_seconds
 
@@ -281,7 +282,7 @@ def time_split(repeats: int) -> dict[str, float]:
     def simulation_run(sim_):
         def run() -> float:
             sim_.set_state(*starts[id(sim_)], time=0.0)
-            with sw.engine_timers_off():
+            with timers.paused():
                 t0 = time.perf_counter()
                 sim_.run(DURATION)
                 return time.perf_counter() - t0
@@ -401,7 +402,7 @@ def main() -> int:
     setup.model.opt.disableflags |= _RUN_FLAGS
 
     def native():
-        with sw.engine_timers_off():
+        with timers.paused():
             roller.rollout(setup.model, data, setup.state[None], nstep=setup.nstep)
 
     native()

@@ -38,6 +38,7 @@ from vom_mj.crash import sweep as sw
 from vom_mj.crash.sweep import compiled
 from vom_mj.crash.sweep import scenarios as sc
 from vom_mj.crash.sweep.engines import _capture_warnings
+from vom_mj.sim import timers
 
 
 def rss_mb() -> float:
@@ -105,7 +106,7 @@ def setup_profile(cases: int) -> dict[str, float]:
         setup = clock("model_once", compiled.setup_forced_once, occ, refs, qpos, qvel,
                       prep.forcing, steps, **kw)
         setup.model.opt.disableflags |= sw.cases._RUN_FLAGS
-        with sw.engine_timers_off():
+        with timers.paused():
             states, sensors = clock("rollout", roller.rollout, setup.model, setup.data,
                                     setup.state[None], nstep=setup.nstep + 1)
         traj = np.vstack([setup.state[None], states[0, :setup.nstep]])

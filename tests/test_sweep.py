@@ -17,8 +17,8 @@ from vom_mj.cli import main
 from vom_mj.crash import sweep as sw
 from vom_mj.crash.sweep import scenarios as sw_scenarios
 from vom_mj.crash.sweep.cases import _RUN_FLAGS, _rollout_here
-from vom_mj.crash.sweep.engines import _mjcb_time
 from vom_mj.model import registration
+from vom_mj.sim import timers
 
 # The plugin path where its library is built, else the Python reference (one case per rollout
 # call). (Importing vom_mj.model.plugin always succeeds: the library is loaded when first used.)
@@ -506,8 +506,8 @@ def test_engine_timers_off_changes_no_number_and_is_undone():
     """Sweeps run with MuJoCo's diagnostic timers off (the bindings' clock as mjcb_time costs
     ~12% of a crash): inside the block the engine has no timer callback, nested blocks keep it
     off, the clock comes back after, and a rollout gives the same states and sensors."""
-    ptr = _mjcb_time()
-    if ptr is None:
+    ptr = timers._callback_slot()
+    if ptr is None or ptr.value is None:
         pytest.skip("mjcb_time not found in libmujoco")
     before = ptr.value
     s = sw.parse_sweep(doc(set={"duration": 0.01}, parameters={"head_roll_rate":
@@ -516,9 +516,9 @@ def test_engine_timers_off_changes_no_number_and_is_undone():
     m = setup.model
     m.opt.disableflags |= _RUN_FLAGS
     runs = [_rollout_here().rollout(m, mujoco.MjData(m), setup.state[None], nstep=50)]
-    with sw.engine_timers_off():
+    with timers.paused():
         assert not ptr.value
-        with sw.engine_timers_off():
+        with timers.paused():
             assert not ptr.value
         assert not ptr.value
         d = mujoco.MjData(m)

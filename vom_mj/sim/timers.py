@@ -6,9 +6,11 @@ it, from C, even though `mujoco.get_mjcb_time()` says None. Nothing in vom-mj re
 mjData.timer, and those clock reads cost about 9% of an occupant evaluation (measured on the
 200 ms `side` crash, auto steps: 71.5 against 78.9 ms; scripts/bench.py section 0 reports it).
 
-`paused()` clears the callback for the length of a block and puts back what was there. Blocks
-may nest and run in several threads at once (a sweep's threads, mujoco.rollout's): a count
-under a lock, so the first to enter clears it and the last to leave restores it. The physics
+`paused()` clears the callback for the length of a block and puts back what was there: around
+the C stepper (adaptive.run_adaptive), the fixed-step loops of simulate and vehicle, and a
+sweep's chunks (crash/sweep/engines.py, which had it first: ~12% of a 200 ms side rollout).
+Blocks may nest and run in several threads at once (a sweep's threads, mujoco.rollout's): a
+count under a lock, so the first to enter clears it and the last to leave restores it. The physics
 does not depend on the timers (tests/test_timers.py: the same trajectory to the bit).
 
 Where the library or the global cannot be found (another platform's file name, a future

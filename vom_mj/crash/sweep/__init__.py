@@ -56,7 +56,7 @@ from __future__ import annotations
 
 from .cases import run_case, summarize
 from .command import run_sweep, sweep_command, sweep_identity
-from .engines import engine_timers_off, run_chunk, run_local
+from .engines import run_chunk, run_local
 from .free import FreeRelease
 from .scenarios import (
     CaseSetup,
@@ -78,7 +78,7 @@ from .table import (
 )
 
 # The public API: the sweep file, the engines, the table and the command, and the pieces
-# scripts/bench.py and the tests use (run_case, run_local, scenario_object, engine_timers_off,
+# scripts/bench.py and the tests use (run_case, run_local, scenario_object,
 # setup_from_simulation, ...). Private helpers are imported from their module.
 __all__ = [
     "JOURNAL",
@@ -90,7 +90,6 @@ __all__ = [
     "SweepFileError",
     "TableWriter",
     "add_summary_sensors",
-    "engine_timers_off",
     "full_state",
     "is_sweep_table",
     "journal_path",

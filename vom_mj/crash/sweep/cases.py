@@ -11,7 +11,6 @@ import threading
 import mujoco
 import numpy as np
 
-from ...sim import timers
 from . import compiled
 from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, scenario_object
 from .spec import Sweep
@@ -217,8 +216,7 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
     # Python callbacks (the reference laws, forcing through mjcb_control) are process-global
     # hooks bound to one case (run_chunk runs such sweeps one case at a time).
     with (_HOOKS if setup.callbacks is not None else contextlib.nullcontext()), \
-            (setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext()), \
-            timers.paused():
+            (setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext()):
         # One step more than asked: the sensors of step k are those of time k h, so nstep + 1
         # steps give sensors at every time 0..nstep h.
         states, sensors = _rollout_here().rollout(m, d, setup.state[None],

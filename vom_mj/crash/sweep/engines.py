@@ -1,21 +1,21 @@
 """Where cases run: chunks of cases on a pool of threads in this process (run_chunk,
 run_local), on a Dask cluster (run_dask) or as batched worlds on MuJoCo Warp (warp_engine.
 run_warp), named in ENGINES; and the process-wide settings
-they run under (MuJoCo warnings captured per case, the engine's internal timers off)."""
+they run under (MuJoCo warnings captured per case, the engine's timer callback paused:
+vom_mj.sim.timers)."""
 
 from __future__ import annotations
 
 import collections
 import contextlib
 import itertools
-import os
-import threading
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 
 import click
 import mujoco
 
+from ...sim import timers
 from .cases import _warning, run_case
 from .scenarios import scenario_object
 from .spec import Sweep
@@ -27,55 +27,10 @@ def _capture_warnings():
     old = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(_warning)
     try:
-        with engine_timers_off():
+        with timers.paused():
             yield
     finally:
         mujoco.set_mju_user_warning(old)
-
-
-_TIMERS_LOCK = threading.Lock()
-_TIMERS: dict = {"depth": 0, "saved": None, "pointer": None}
-
-
-def _mjcb_time():
-    """MuJoCo's global mjcb_time (a ctypes void pointer in libmujoco), or None if not found."""
-    if _TIMERS["pointer"] is None:
-        import ctypes
-        import glob
-
-        found = glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so.*"))
-        try:
-            _TIMERS["pointer"] = ctypes.c_void_p.in_dll(ctypes.CDLL(found[0]), "mjcb_time")
-        except (IndexError, OSError, ValueError):
-            _TIMERS["pointer"] = False
-    return _TIMERS["pointer"] or None
-
-
-@contextlib.contextmanager
-def engine_timers_off():
-    """MuJoCo's internal timers (mjData.timer, diagnostics only) off for the block.
-
-    The Python bindings install a clock as the global mjcb_time (mujoco.set_mjcb_time(None)
-    keeps it), and the engine reads it at the start and end of every timed stage: ~30 clock
-    reads per RK4 step, ~12% of a 200 ms side crash (44 -> 39 ms). With mjcb_time NULL MuJoCo
-    skips the timing; no simulated number depends on it (checked: identical states and
-    sensors). The clock is put back when the last block (of any thread) ends."""
-    ptr = _mjcb_time()
-    if ptr is None:
-        yield
-        return
-    with _TIMERS_LOCK:
-        if _TIMERS["depth"] == 0:
-            _TIMERS["saved"] = ptr.value
-            ptr.value = None
-        _TIMERS["depth"] += 1
-    try:
-        yield
-    finally:
-        with _TIMERS_LOCK:
-            _TIMERS["depth"] -= 1
-            if _TIMERS["depth"] == 0:
-                ptr.value = _TIMERS["saved"]
 
 
 def run_chunk(sweep: Sweep, indices: Sequence[int], threads: int = 1,
