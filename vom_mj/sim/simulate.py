@@ -23,7 +23,7 @@ from ..laws.reference import Laws, References
 from ..model import mjcf as model_stage
 from ..occupant.geometry import geometry
 from ..occupant.parameters import Occupant
-from . import adaptive, timers
+from . import adaptive, constraints, timers
 from . import state as state_stage
 
 
@@ -344,11 +344,11 @@ class Simulation:
             raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")
         if self.tolerance is not None:
             self._cover(self.d.time + duration)
-            with self.installed():
+            with self.installed(), constraints.skipped(self.m):
                 return integrate_auto(self.m, self.d, duration, self.tolerance, progress,
                                       **options)
         self._cover(self.d.time + round(duration / self.m.opt.timestep) * self.m.opt.timestep)
-        with self.installed():
+        with self.installed(), constraints.skipped(self.m):
             return integrate(self.m, self.d, round(duration / self.m.opt.timestep), progress)
 
     def set_state(self, qpos, qvel, act, time=0.0) -> None:

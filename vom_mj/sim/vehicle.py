@@ -33,8 +33,8 @@ from ..model import mjcf as model_stage
 from ..model import vehicle as vehicle_model
 from ..model.contact import add_contacts
 from ..occupant.geometry import neutral_matrix
+from . import constraints, timers
 from . import state as state_stage
-from . import timers
 from .simulate import Simulation, SimulationDiverged, Trajectory
 
 PELVIS = 3  # the root element of a seated occupant
@@ -231,7 +231,7 @@ class VehicleSimulation(Simulation):
         rows = steps + 1
         t, qpos = np.empty(rows), np.empty((rows, m.nq))
         qvel, act = np.empty((rows, m.nv)), np.empty((rows, m.na))
-        with self.installed(), timers.paused():
+        with self.installed(), constraints.skipped(m), timers.paused():
             mujoco.mj_forward(m, d)
             t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
             for k in range(1, rows):

@@ -11,6 +11,7 @@ import threading
 import mujoco
 import numpy as np
 
+from ...sim import constraints
 from . import compiled
 from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, scenario_object
 from .spec import Sweep
@@ -177,12 +178,10 @@ def takes_auto_steps(sweep: Sweep) -> bool:
 
 _local = threading.local()
 _HOOKS = threading.Lock()
-_B = mujoco.mjtDisableBit
 # A divergence shows as NaN instead of a silent reset to qpos0; the occupant has no contacts,
-# limits, equalities or friction loss, so skipping the constraint pipeline changes no number
-# (checked: identical states) and saves ~5% per step.
-_RUN_FLAGS = (_B.mjDSBL_AUTORESET | _B.mjDSBL_CONSTRAINT | _B.mjDSBL_LIMIT | _B.mjDSBL_EQUALITY
-              | _B.mjDSBL_FRICTIONLOSS | _B.mjDSBL_MIDPHASE | _B.mjDSBL_WARMSTART)
+# limits, equalities or friction loss, so skipping the constraint pipeline (sim.constraints)
+# changes no number (checked: identical states) and saves ~5% per step.
+_RUN_FLAGS = mujoco.mjtDisableBit.mjDSBL_AUTORESET | constraints.SKIP
 
 
 def _rollout_here():
