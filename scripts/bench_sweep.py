@@ -99,7 +99,7 @@ def setup_profile(cases: int) -> dict[str, float]:
                                  opts["root_joint"])
         joints = kinematic_model(occ, **opts)
         clock("config", config, occ, refs)
-        clock("tables", compiled.forcing_config, prep.forcing, joints, steps,
+        clock("tables", compiled.forcing_tables, prep.forcing, joints, steps,
               prep.scenario.timestep)
         kw = {"timestep": prep.scenario.timestep, "joints": joints, **opts}
         clock("model_each", sc.setup_forced, occ, refs, qpos, qvel, prep.forcing, steps, **kw)

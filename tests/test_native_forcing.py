@@ -309,7 +309,7 @@ def test_forcing_sensors_record_the_loads_in_rollout(occ):
     assert np.max(np.abs(want)) > 100.0
 
 
-def test_decimal_and_base64_tables_read_the_same(occ):
+def test_decimal_base64_and_numeric_tables_read_the_same(occ):
     f = pitch_only(occ)
     sim = f.simulation(occ, vf.trajectory_posture(occ), timestep=H)
     spec, m1, x0, _ = _forced_model(sim, f, 0.01)
@@ -324,6 +324,16 @@ def test_decimal_and_base64_tables_read_the_same(occ):
     m2 = spec.compile()
     assert bytes(m1.plugin_attr) != bytes(m2.plugin_attr)
     np.testing.assert_array_equal(_steps(m1, x0, 100), _steps(m2, x0, 100))
+    # the tables as the model's numeric elements ("numeric:<name>", a sweep template's form)
+    names = {key: f"t_{key}" for key in plugin.FORCING_TABLES}
+    numeric_cfg, data = plugin.forcing_config([tab], [plugin.unpack(cfg["qpos_offset"])[0]],
+                                              numeric=names)
+    assert numeric_cfg["time"] == "numeric:t_time"
+    spec.plugins[-1].config = {**cfg, **numeric_cfg}
+    for name, values in data.items():
+        spec.add_numeric(name=name, data=values)
+    m3 = spec.compile()
+    np.testing.assert_array_equal(_steps(m1, x0, 100), _steps(m3, x0, 100))
 
 
 # Three free masses on slides, each forced: the forced accelerations are the tables' qacc.

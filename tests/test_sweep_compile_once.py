@@ -51,11 +51,17 @@ def test_table_equals_compile_per_case(tmp_path, name, samples, threads):
     assert once == each
 
 
+# what differs by design: the plugin config, and the template's numeric elements holding the
+# forcing tables (a compile per case writes the tables into the config) with their names,
+# which move the other names' addresses (name_*adr)
+_NOT_COMPARED = ("plugin_attr", "npluginattr", "plugin_attradr", "nbuffer", "signature",
+                 "nnumeric", "nnumericdata", "names", "nnames", "names_map", "nnames_map")
+
+
 def _fields(m: mujoco.MjModel) -> dict[str, np.ndarray]:
     out = {}
     for name in dir(m):
-        if name.startswith("_") or name in ("plugin_attr", "npluginattr", "plugin_attradr",
-                                            "nbuffer", "signature"):
+        if name.startswith(("_", "numeric_", "name_")) or name in _NOT_COMPARED:
             continue
         value = getattr(m, name)
         if isinstance(value, np.ndarray):
@@ -69,7 +75,8 @@ def _fields(m: mujoco.MjModel) -> dict[str, np.ndarray]:
 
 def test_reused_model_has_the_case_structure():
     """A case that runs on another case's template: every model array but the plugin config
-    equals that of the case's own compile, and so do its initial state and its config."""
+    and the tables' numeric elements equals that of the case's own compile, and so do its
+    initial state and its config."""
     sweep = _sweep("side-200.toml", 40)
     adapter = sw.scenario_object(sweep.scenario)
     keys, reused = [], 0

@@ -1,7 +1,10 @@
 /* Number arrays of the plugins' config (vom.forcing, vom.contact): decimal text, or "base64:"
  * and the base64 of little-endian IEEE-754 doubles (exact, and fast to read for tables of tens
- * of thousands of values; vom_mj/model/plugin.py writes it for arrays longer than 16). Every error names the
- * attribute and the plugin that reads it.
+ * of thousands of values; vom_mj/model/plugin.py writes it for arrays longer than 16), or
+ * "numeric:" and the name of one of the model's numeric elements, whose doubles are copied (a
+ * sweep's compiled-once model writes each case's tables into m->numeric_data: no text to
+ * build or decode; vom_mj/crash/sweep/compiled.py). Every error names the attribute and the
+ * plugin that reads it.
  */
 
 #include "arrays.h"
@@ -100,6 +103,36 @@ static long decode_base64(const char* text, double** out, char* err, size_t nerr
   return n;
 }
 
+/* Copy the data of the model's numeric element `name` (trailing blanks ignored) into a new
+ * array; returns the number of doubles or -1 (message in err). */
+static long copy_numeric(const mjModel* m, const char* name, double** out, char* err,
+                         size_t nerr, const char* who, const char* key) {
+  char id[128];
+  size_t len = strlen(name);
+  while (len && (name[len - 1] == ' ' || name[len - 1] == '\n' || name[len - 1] == '\t' ||
+                 name[len - 1] == '\r')) len--;
+  if (len == 0 || len >= sizeof(id)) {
+    snprintf(err, nerr, "%s: config '%s': 'numeric:' needs the name of a numeric element "
+             "(1 to %zu characters)", who, key, sizeof(id) - 1);
+    return -1;
+  }
+  memcpy(id, name, len);
+  id[len] = '\0';
+  int k = mj_name2id(m, mjOBJ_NUMERIC, id);
+  if (k < 0) {
+    snprintf(err, nerr, "%s: config '%s': the model has no numeric element '%s'", who, key, id);
+    return -1;
+  }
+  long n = (long)m->numeric_size[k];
+  *out = (double*)malloc(sizeof(double) * (size_t)(n + 1));
+  if (!*out) {
+    snprintf(err, nerr, "%s: out of memory reading '%s'", who, key);
+    return -1;
+  }
+  memcpy(*out, m->numeric_data + m->numeric_adr[k], sizeof(double) * (size_t)n);
+  return n;
+}
+
 static long parse_decimal(const char* text, double* out, long cap, char* err, size_t nerr,
                           const char* who, const char* key) {
   const char* p = text;
@@ -133,6 +166,9 @@ int read_array(const mjModel* m, int instance, const char* key, double** out, lo
   long n;
   if (!strncmp(text, "base64:", 7)) {
     n = decode_base64(text + 7, out, err, nerr, who, key);
+    if (n < 0) return -1;
+  } else if (!strncmp(text, "numeric:", 8)) {
+    n = copy_numeric(m, text + 8, out, err, nerr, who, key);
     if (n < 0) return -1;
   } else {
     n = parse_decimal(text, NULL, 0, err, nerr, who, key);

@@ -286,10 +286,18 @@ def unpack(text: str) -> np.ndarray:
     return np.array([float(x) for x in text.replace(",", " ").split()])
 
 
-def forcing_config(tables, offsets, tolerance: float | None = None) -> dict[str, str]:
+FORCING_TABLES = ("time", "q", "qdot", "qacc")
+
+
+def forcing_config(tables, offsets, tolerance: float | None = None,
+                   numeric: dict[str, str] | None = None):
     """The config attributes of vom.forcing: `tables` per forced coordinate (actuator order)
     (t, q, qdot, qacc) of equal lengths (SI; one row: constant), `offsets` qpos - q per
-    coordinate, `tolerance` of the initial-state check (relative, default 1e-9)."""
+    coordinate, `tolerance` of the initial-state check (relative, default 1e-9).
+    numeric: {"time": name, "q": ..., "qdot": ..., "qacc": ...}: the tables are not written
+    into the config but named as the model's numeric elements ("numeric:<name>", plugins/
+    forcing/arrays.c), and (config, {name: the concatenated doubles}) is returned, for the
+    caller to put into the model (crash/sweep/compiled.py's templates)."""
     if len(tables) != len(offsets) or not tables:
         raise ValueError(f"forcing config: {len(tables)} tables for {len(offsets)} offsets")
     cols = [[np.asarray(tab[k], dtype=float).ravel() for tab in tables] for k in range(4)]
@@ -298,12 +306,19 @@ def forcing_config(tables, offsets, tolerance: float | None = None) -> dict[str,
             raise ValueError(f"forcing config: table {j} has columns of lengths "
                              f"{[c.size for c in tab]}; t, q, qdot, qacc must be equally long")
     cfg = {"knots": " ".join(str(c.size) for c in cols[0])}
-    for key, col in zip(("time", "q", "qdot", "qacc"), cols):
-        cfg[key] = _packed(np.concatenate(col))
+    data = {}
+    for key, col in zip(FORCING_TABLES, cols):
+        if numeric is None:
+            cfg[key] = _packed(np.concatenate(col))
+            continue
+        data[numeric[key]] = np.concatenate(col)
+        if not np.all(np.isfinite(data[numeric[key]])):
+            raise ValueError("plugin config: the forcing tables must be finite")
+        cfg[key] = "numeric:" + numeric[key]
     cfg["qpos_offset"] = _numbers(offsets)
     if tolerance is not None:
         cfg["tolerance"] = _numbers([tolerance])
-    return cfg
+    return cfg if numeric is None else (cfg, data)
 
 
 def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | None = None,

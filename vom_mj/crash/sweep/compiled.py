@@ -5,17 +5,21 @@ What a case changes splits in two. The structure (the tree, masses, inertias, jo
 neutral frames, which Maxwell elements are active, the forced coordinates, the number of
 table knots, the step, the sensors) is the compiled model; everything else a sweep varies
 (the laws' coefficients, muscle levels, stop angles, elastic references, the forcing tables of
-a pulse) lives only in the two plugins' config text (vom.occupant, vom.forcing), which they
-read into their own memory. So each thread keeps, per structure, one compiled model and one
-MjData (a Template): a case writes its config text into the model's `plugin_attr` (every
-attribute in a slot padded with spaces to a width fixed by its count of numbers, so any value
-fits) with a new `revision`, and `mj_resetData` makes both plugins read it again (their reset
-re-reads the whole config when the revision changed: plugins/occupant/occupant.c vom_reset,
-plugins/forcing/forcing.c forcing_reset). No spec, no compile, no MjData per case.
+a pulse) lives only in the two plugins' config (vom.occupant, vom.forcing), which they read
+into their own memory. So each thread keeps, per structure, one compiled model and one MjData
+(a Template): a case writes its config text into the model's `plugin_attr` (every attribute
+in a slot padded with spaces to a width fixed by its count of numbers, so any value fits)
+with a new `revision`, its forcing tables as doubles into the model's numeric elements
+(`forcing_time`, `forcing_q`, `forcing_qdot`, `forcing_qacc`, which the config names as
+"numeric:<name>": no text is built or decoded for them), and `mj_resetData` makes both plugins
+read it again (their reset re-reads the whole config when the revision changed: plugins/
+occupant/occupant.c vom_reset, plugins/forcing/forcing.c forcing_reset). No spec, no
+compile, no MjData per case.
 
 The structure key is the occupant with every law-only field blanked (so any field that is not
 a law coefficient, known or added later, keys a new model: never a wrong one), the model
-options, the forced coordinates and the count of numbers of every config attribute.
+options, the forced coordinates, the count of numbers of every config attribute and the
+size of every table.
 tests/test_sweep_compile_once.py holds the tables of both ways equal, bit for bit.
 
 A template is the thread's: the CaseSetup it returns is valid until that thread's next case of
@@ -114,20 +118,28 @@ def _blank(obj, fields):
     return out
 
 
-def forcing_config(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
-                   spacing: float | None = None) -> dict:
-    """vom.forcing's config for `steps` + 1 steps of h, as model.plugin.add_forcing writes it
-    (its default sampling: analytic prescriptions at the stage times k h/2), except that a
-    table whose q, qdot and qacc are each constant is one row: the plugin's interpolation
-    v_i + w (v_(i+1) - v_i) of a constant column is v_0 + 0.0 at every time, which is the row
-    (side impacts hold five of their six forced coordinates: the tables shrink sixfold).
+# The numeric elements of a template that hold the forcing tables (vom.forcing's time, q,
+# qdot, qacc: each the concatenation over the forced coordinates, in actuator order).
+NUMERIC = {"time": "forcing_time", "q": "forcing_q", "qdot": "forcing_qdot",
+           "qacc": "forcing_qacc"}
+
+
+def forcing_tables(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
+                   spacing: float | None = None) -> tuple[dict[str, str], dict[str, np.ndarray]]:
+    """vom.forcing's config for `steps` + 1 steps of h and its tables: (config, tables by
+    numeric element name). The tables are model.plugin.add_forcing's (its default sampling:
+    analytic prescriptions at the stage times k h/2), except that a table whose q, qdot and
+    qacc are each constant is one row: the plugin's interpolation v_i + w (v_(i+1) - v_i) of
+    a constant column is v_0 + 0.0 at every time, which is the row (side impacts hold five of
+    their six forced coordinates: the tables shrink sixfold). The config names them as
+    "numeric:<name>" (plugins/forcing/arrays.c); its knots give each coordinate's rows.
     spacing: knots every `spacing` s instead (error-controlled steps, add_forcing's)."""
     from ...model.plugin import forcing_config as config
 
     dofs = forcing.dofs(joints)
     tables = [_one_row(t)
               for t in forcing.native_tables((steps + 1) * timestep, timestep, spacing)]
-    return config(tables, [f.offset for f in dofs])
+    return config(tables, [f.offset for f in dofs], numeric=NUMERIC)
 
 
 def _one_row(table: tuple) -> tuple:
@@ -147,7 +159,8 @@ class Template:
     """One compiled model of a structure and one MjData of it (this thread's), with the byte
     ranges of both plugins' config slots in m.plugin_attr."""
 
-    def __init__(self, spec: mujoco.MjSpec, configs: dict[str, dict[str, str]]):
+    def __init__(self, spec: mujoco.MjSpec, configs: dict[str, dict[str, str]],
+                 tables: dict[str, np.ndarray]):
         self.shapes = {name: dict(_shape(cfg)) for name, cfg in configs.items()}
         self.revision = 0
         padded = {name: _padded(cfg, self.shapes[name], self._revision())
@@ -155,9 +168,19 @@ class Template:
         for p in spec.plugins:
             if p.name in padded:
                 p.config = padded[p.name]
+        for name, data in tables.items():
+            spec.add_numeric(name=name, data=data)
         self.m = spec.compile()
         self.d = mujoco.MjData(self.m)
         self.regions = {name: self._region(name, padded[name]) for name in padded}
+        self.tables = {}  # numeric element name: its slice of m.numeric_data
+        for name, data in tables.items():
+            k = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_NUMERIC, name)
+            adr, size = int(self.m.numeric_adr[k]), int(self.m.numeric_size[k])
+            if size != data.size:
+                raise RuntimeError(f"numeric element {name!r}: {size} values compiled for a "
+                                   f"table of {data.size}")
+            self.tables[name] = slice(adr, adr + size)
 
     def _revision(self) -> str:
         return f"r{self.revision}"
@@ -178,9 +201,9 @@ class Template:
             pos = end + 1
         return start, pos, order
 
-    def write(self, configs: dict[str, dict[str, str]]) -> None:
-        """Write a case's configs into the model (same shapes) and reset the data, which makes
-        the plugins read them."""
+    def write(self, configs: dict[str, dict[str, str]], tables: dict[str, np.ndarray]) -> None:
+        """Write a case's configs and tables into the model (same shapes) and reset the data,
+        which makes the plugins read them."""
         self.revision += 1
         rev = self._revision()
         attr = self.m.plugin_attr
@@ -192,6 +215,15 @@ class Template:
                 raise RuntimeError(f"plugin instance {name!r}: the case's config does not fit "
                                    "the template (a structure key missed a change)")
             attr[start:end] = np.frombuffer(text, dtype=np.int8)
+        if tables.keys() != self.tables.keys():
+            raise RuntimeError("the case's tables are not the template's (a structure key "
+                               "missed a change)")
+        for name, data in tables.items():
+            where = self.tables[name]
+            if data.size != where.stop - where.start:
+                raise RuntimeError(f"numeric element {name!r}: a table of {data.size} values "
+                                   "does not fit the template (a structure key missed a change)")
+            self.m.numeric_data[where] = data
         mujoco.mj_resetData(self.m, self.d)
 
 
@@ -221,21 +253,24 @@ def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "p
         raise ValueError("compiled once: the plugin path only")
     options = {"root": root, "root_joint": root_joint, "timestep": timestep}
     configs = {"occupant": config(occ, refs)}
+    tables: dict[str, np.ndarray] = {}
     if forcing is not None:
-        configs["forcing"] = forcing_config(forcing, joints, steps, timestep, spacing)
+        configs["forcing"], tables = forcing_tables(forcing, joints, steps, timestep, spacing)
     names = tuple(forcing.names) if forcing is not None else ()
-    key = structure_key(occ, options, names, tuple((k, _shape(c)) for k, c in configs.items()))
+    shapes = tuple((k, _shape(c)) for k, c in configs.items())
+    shapes += tuple((name, data.size) for name, data in tables.items())
+    key = structure_key(occ, options, names, shapes)
 
     def build():
         spec = _case_spec(occ, refs, path, options)
         if forcing is not None:
             add_forcing(spec, forcing, horizon=(steps + 1) * timestep, timestep=timestep,
                         model=joints, spacing=spacing)
-        return Template(spec, configs)
+        return Template(spec, configs, tables)
 
     tpl, fresh = _template(key, build)
     if not fresh:
-        tpl.write(configs)
+        tpl.write(configs, tables)
     m, d = tpl.m, tpl.d
     if (m.nq, m.nv) != (joints.nq, joints.nv):
         raise RuntimeError("the compiled model does not match the simulation's joints")
