@@ -99,6 +99,9 @@ def test_matrix_matches_spec_formulas():
             [cps * sth * cph + sps * sph, sps * sth * cph - cps * sph, cth * cph],
         ])
         assert np.allclose(kin.matrix_from_euler(psi, th, ph), spec, atol=1e-14)
+        # and scipy's intrinsic z-y-x rotation, transposed (A's rows are the body axes)
+        lib = Rotation.from_euler("ZYX", [psi, th, ph]).as_matrix().T
+        assert np.max(np.abs(kin.matrix_from_euler(psi, th, ph) - lib)) < 1e-15
 
 
 def test_bowman_matrix_is_c_r_c():

@@ -12,6 +12,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from test_plugin import assert_close, loaded, plugin_model, randomize, reference_rates
 
 from vom_mj.laws import kinematics as kin
@@ -38,7 +39,8 @@ def test_neutral_matrix_is_bowman_a_matrix():
     rng = np.random.default_rng(3)
     for _ in range(10):
         a = rng.uniform(-1.5, 1.5, 3)
-        assert np.max(np.abs(kin.neutral_matrix(a) - kin.matrix_from_euler(*a))) < 1e-15
+        lib = Rotation.from_euler("ZYX", a).as_matrix().T  # scipy: intrinsic z-y-x, transposed
+        assert np.max(np.abs(kin.neutral_matrix(a) - lib)) < 1e-15
     n = kin.neutral_matrix([0.0, math.pi / 2, 0.0])
     np.testing.assert_allclose(n[2], [1.0, 0.0, 0.0], atol=1e-16)
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..occupant.geometry import neutral_matrix  # noqa: F401 (re-exported for the laws)
+from ..occupant.geometry import neutral_matrix  # re-exported for the laws
 
 C = np.diag([1.0, -1.0, -1.0])
 _TINY = 1e-14
@@ -161,8 +161,10 @@ def euler_from_matrix(a: np.ndarray) -> np.ndarray:
 
 
 def matrix_from_euler(psi: float, theta: float, phi: float) -> np.ndarray:
-    """A_b (SPEC §2) from Bowman yaw, pitch, roll (rad)."""
-    return Rotation.from_euler("ZYX", [psi, theta, phi]).as_matrix().T
+    """A_b (SPEC §2) from Bowman yaw, pitch, roll (rad): SPEC §2's closed form, neutral_matrix
+    (scipy's Rotation.from_euler, which tests/test_kinematics.py holds it to, costs ~0.08 ms a
+    call, and a sweep case's set-up makes eight)."""
+    return neutral_matrix((psi, theta, phi))
 
 
 def relative_euler(a_ref: np.ndarray, a_body: np.ndarray) -> np.ndarray:
