@@ -3,6 +3,7 @@ head-angle difference of an auto run against a fixed h = 0.025 ms run and agains
 scenario's own fixed step, the accepted and rejected steps and the run times.
 
     .venv/bin/python scripts/step_accuracy.py [--tolerance 1e-6 ...] [--only side ...]
+                                              (default: each scenario's own auto_tolerance)
                                               [--norm rms] [--repeats 3] [--markdown]
 
 Head angles: the head's inertial yaw, pitch and roll in Bowman's conventions (SPEC §2;
@@ -66,8 +67,9 @@ def timed_run(sim, duration: float, repeats: int, **options):
     return traj, statistics.median(times)
 
 
-def measure(name: str, tolerance: float, repeats: int, norm: str, method: str,
+def measure(name: str, tolerance: float | None, repeats: int, norm: str, method: str,
             pi: bool = False) -> dict:
+    """One scenario's row; tolerance None: the scenario's own (auto_tolerance or the default)."""
     scn, fixed = prepared(name, [])
     _, ref = prepared(name, [f"timestep={REFERENCE_STEP!r}"])
     rtraj = ref.sim.run(scn.duration)
@@ -76,7 +78,8 @@ def measure(name: str, tolerance: float, repeats: int, norm: str, method: str,
     ratio = round(scn.timestep / REFERENCE_STEP)
     h_fixed = head_angles(fixed.sim.m, ftraj.qpos)
     try:
-        _, auto = prepared(name, ["timestep=\"auto\"", f"tolerance={tolerance!r}"])
+        _, auto = prepared(name, ["timestep=\"auto\""] +
+                           ([] if tolerance is None else [f"tolerance={tolerance!r}"]))
     except scenario_lib.ScenarioError as exc:  # a kind whose own model takes fixed steps only
         return {"scenario": name, "skipped": str(exc).split(": ", 2)[-1]}
     if getattr(auto.sim, "tolerance", None) is None:
@@ -90,7 +93,8 @@ def measure(name: str, tolerance: float, repeats: int, norm: str, method: str,
     on_ref = atraj.resampled(auto.sim.m, rtraj.time)
     on_fixed = atraj.resampled(auto.sim.m, ftraj.time)
     h_auto = head_angles(auto.sim.m, on_ref.qpos)
-    return {"scenario": name, "duration_ms": scn.duration * 1e3, "fixed_h_ms": scn.timestep * 1e3,
+    return {"scenario": name, "tolerance": auto.scenario.tolerance,
+            "duration_ms": scn.duration * 1e3, "fixed_h_ms": scn.timestep * 1e3,
             "auto_vs_ref": float(np.abs(h_auto - h_ref).max()),
             "auto_vs_fixed": float(np.abs(head_angles(auto.sim.m, on_fixed.qpos) - h_fixed).max()),
             "fixed_vs_ref": float(np.abs(h_fixed - h_ref[::ratio]).max()),
@@ -99,12 +103,12 @@ def measure(name: str, tolerance: float, repeats: int, norm: str, method: str,
             "prescription": worst}
 
 
-HEAD = ("scenario", "ms", "fixed h", "auto vs 0.025 ms", "auto vs fixed", "fixed vs 0.025 ms",
+HEAD = ("scenario", "tolerance", "ms", "fixed h", "auto vs 0.025 ms", "auto vs fixed", "fixed vs 0.025 ms",
         "accepted", "rejected", "fixed steps", "auto run", "fixed run", "forcing dev")
 
 
 def row_cells(r: dict) -> list[str]:
-    return [r["scenario"], f"{r['duration_ms']:.0f}", f"{r['fixed_h_ms']:g} ms",
+    return [r["scenario"], f"{r['tolerance']:g}", f"{r['duration_ms']:.0f}", f"{r['fixed_h_ms']:g} ms",
             f"{r['auto_vs_ref']:.4f} deg", f"{r['auto_vs_fixed']:.4f} deg",
             f"{r['fixed_vs_ref']:.4f} deg", str(r["accepted"]), str(r["rejected"]),
             str(r["fixed_steps"]), f"{r['auto_ms']:.1f} ms", f"{r['fixed_ms']:.1f} ms",
@@ -113,7 +117,8 @@ def row_cells(r: dict) -> list[str]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--tolerance", type=float, nargs="+", default=[adaptive.DEFAULT_TOLERANCE])
+    ap.add_argument("--tolerance", type=float, nargs="+", default=[None],
+                    help="tolerances to measure (default: each scenario's own)")
     ap.add_argument("--only", nargs="+", default=None, help="scenario names (default: all)")
     ap.add_argument("--norm", default=adaptive.NORMS[adaptive.DEFAULT_NORM],
                     choices=adaptive.NORMS)
@@ -139,7 +144,8 @@ def main() -> int:
                         args.pi) for name in names]
         skipped = [r for r in rows if "skipped" in r]
         rows = [r for r in rows if "skipped" not in r]
-        print(f"\ntolerance {tol:g}: largest head-angle difference (yaw, pitch, roll), steps, "
+        which = "each scenario's own" if tol is None else f"{tol:g}"
+        print(f"\ntolerance {which}: largest head-angle difference (yaw, pitch, roll), steps, "
               "Simulation.run time")
         if args.markdown:
             print("| " + " | ".join(HEAD) + " |")

@@ -275,10 +275,26 @@ def test_tolerance_needs_auto_and_batch_runs_keep_it():
                                                          'timestep = "auto"'):
         scenario_lib.load("side", ["tolerance=1e-6"])
     scn = scenario_lib.load("side", ['timestep="auto"', "duration=0.01"])
-    assert scn.tolerance == adaptive.DEFAULT_TOLERANCE and scn.timestep == 1e-4
+    assert scn.tolerance == 1e-6 and scn.timestep == 1e-4   # side's own auto_tolerance
     # a batch run (a sweep case) takes the error-controlled steps itself (tests/test_sweep_auto)
     prep = scenario_lib.prepare(scn, simulation=False)
-    assert prep.sim is None and prep.scenario.tolerance == adaptive.DEFAULT_TOLERANCE
+    assert prep.sim is None and prep.scenario.tolerance == 1e-6
+
+
+def test_a_scenario_s_own_auto_tolerance_is_the_default_a_tolerance_overrides():
+    auto = 'timestep="auto"'
+    assert scenario_lib.load("frontal", [auto]).tolerance == adaptive.DEFAULT_TOLERANCE
+    assert scenario_lib.load("frontal", [auto, "auto_tolerance=1e-5"]).tolerance == 1e-5
+    assert scenario_lib.load("side", [auto, "tolerance=3e-7"]).tolerance == 3e-7
+    # the file's choice for its own crash: allowed with a fixed step, where it does nothing
+    assert scenario_lib.load("side").tolerance is None
+    assert scenario_lib.load("frontal", ["auto_tolerance=1e-5"]).tolerance is None
+    # and checked whatever the step, naming the key and the range
+    for sets in (["auto_tolerance=0.5"], [auto, "auto_tolerance=0"], [auto, 'auto_tolerance="x"']):
+        with pytest.raises(scenario_lib.ScenarioError,
+                           match=r"--set auto_tolerance=.*: auto_tolerance = .*allowed range is "
+                                 r"\[1e-12, 0\.01\]"):
+            scenario_lib.load("side", sets)
 
 
 def test_vom_run_takes_auto_end_to_end(tmp_path):
@@ -286,7 +302,7 @@ def test_vom_run_takes_auto_end_to_end(tmp_path):
     scn = scenario_lib.load("side", ["duration=0.02", 'timestep="auto"', "comparison=false"])
     result = scenario_lib.run(scn, tmp_path / "out", video=False, progress=False)
     steps = result.summary["scenario"]["step_control"]
-    assert steps["timestep"] == "auto" and steps["tolerance"] == adaptive.DEFAULT_TOLERANCE
+    assert steps["timestep"] == "auto" and steps["tolerance"] == scn.tolerance == 1e-6
     assert 0 < steps["accepted_steps"] < 200 and steps["h_max_s"] > 1e-4  # steps grew
     rows = np.loadtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", skiprows=1)
     assert np.allclose(np.diff(rows[:, 0]), scn.output_interval, rtol=0, atol=1e-12)

@@ -10,10 +10,14 @@ A scenario is a TOML file (the six exercises of thesis Chapter 10 ship in vom_mj
     duration = "150 ms"             > 0; a number means seconds; at most MAX_STEPS steps
     timestep = "0.1 ms"             RK4 step; a number means seconds; "auto": error-controlled
                                     steps (vom_mj.sim.adaptive, in C), the rows then resampled
-                                    onto a 0.1 ms grid for the reports; not in sweeps yet
+                                    onto a 0.1 ms grid for the reports
     tolerance = 5e-8                with timestep = "auto" only: the steps' relative error
-                                    tolerance, a number in [1e-12, 0.01] (default 5e-8: every
-                                    library scenario's head angles within 0.01 deg of h = 25 us)
+                                    tolerance, a number in [1e-12, 0.01] (default: the
+                                    scenario's auto_tolerance, else 5e-8)
+    auto_tolerance = 1e-6           the scenario's own tolerance for timestep = "auto", chosen
+                                    for its crash (every library scenario's head angles within
+                                    0.01 deg of h = 25 us: tests/test_step_accuracy.py); allowed
+                                    with a fixed step, where it does nothing
     output_interval = "1 ms"        row spacing of timeseries.csv (peaks use every step): a
                                     whole number of steps, at least one, at most the duration
     camera = "front"                video view: side, front, oblique, top

@@ -21,7 +21,7 @@ from .values import ScenarioError
 # The scenario files: package data of vom_mj.crash.scenarios.
 SCENARIO_DIR = Path(__file__).parent.parent / "scenarios"
 TOP_KEYS = {"name", "title", "section", "source", "occupant", "duration", "timestep",
-            "tolerance", "output_interval", "camera", "comparison", "video", "parameters",
+            "tolerance", "auto_tolerance", "output_interval", "camera", "comparison", "video", "parameters",
             "initial", "excitation"}
 CAMERAS = ("side", "front", "oblique", "top")
 # timestep = "auto": error-controlled steps (vom_mj.sim.adaptive); the scenario's timestep is
@@ -33,25 +33,29 @@ NOMINAL_TIMESTEP = "0.1 ms"
 
 def step_mode(doc: dict, origin) -> tuple[object, float | None]:
     """(timestep as written, tolerance) of a scenario document: a fixed step and None, or for
-    timestep = "auto" the NOMINAL_TIMESTEP and the tolerance (key `tolerance`, dimensionless,
-    default vom_mj.sim.adaptive.DEFAULT_TOLERANCE, range adaptive.TOLERANCE_RANGE).
-    origin(key) names who wrote a key (the file or the --set item). ScenarioError for a bad
-    tolerance, or a tolerance with a fixed step."""
+    timestep = "auto" the NOMINAL_TIMESTEP and the tolerance: key `tolerance`, else the
+    scenario's own `auto_tolerance`, else vom_mj.sim.adaptive.DEFAULT_TOLERANCE (dimensionless,
+    range adaptive.TOLERANCE_RANGE). `auto_tolerance` is the file's measured choice for its own
+    crash, so it is checked (and allowed) whatever the step; `tolerance` is the user's, and
+    refused with a fixed step, where it would do nothing. origin(key) names who wrote a key
+    (the file or the --set item). ScenarioError for a bad tolerance, or a tolerance with a
+    fixed step."""
     from ...sim import adaptive
+
+    def checked(key):
+        try:
+            return adaptive.check_tolerance(doc[key])
+        except ValueError:
+            lo, hi = adaptive.TOLERANCE_RANGE
+            raise ScenarioError(f"{origin(key)}: {key} = {occ_units._show(doc[key])}: allowed "
+                                f"range is [{lo:g}, {hi:g}] (a number: the error-controlled "
+                                'step\'s relative tolerance, with timestep = "auto")') from None
 
     raw = doc.get("timestep", NOMINAL_TIMESTEP)
     tolerance = doc.get("tolerance")
+    own = checked("auto_tolerance") if "auto_tolerance" in doc else adaptive.DEFAULT_TOLERANCE
     if isinstance(raw, str) and raw.strip().lower() == AUTO:
-        if tolerance is None:
-            return NOMINAL_TIMESTEP, adaptive.DEFAULT_TOLERANCE
-        try:
-            return NOMINAL_TIMESTEP, adaptive.check_tolerance(tolerance)
-        except ValueError:
-            lo, hi = adaptive.TOLERANCE_RANGE
-            raise ScenarioError(f"{origin('tolerance')}: tolerance = "
-                                f"{occ_units._show(tolerance)}: allowed range is [{lo:g}, {hi:g}] "
-                                "(a number: the error-controlled step's relative tolerance, "
-                                'with timestep = "auto")') from None
+        return NOMINAL_TIMESTEP, own if tolerance is None else checked("tolerance")
     if tolerance is not None:
         raise ScenarioError(f"{origin('tolerance')}: tolerance = {occ_units._show(tolerance)}: "
                             'applies only with timestep = "auto" (the timestep is '
