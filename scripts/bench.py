@@ -58,7 +58,6 @@ from vom_mj.crash.sweep.engines import _capture_warnings
 from vom_mj.sim import timers
 
 DURATION = 0.2
-LOOSE_TOLERANCE = 1e-6
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "sweeps" / "side-200.toml"
 
 
@@ -291,8 +290,8 @@ def time_split(repeats: int) -> dict[str, float]:
 
     runners["stepper_fixed"] = stepper("stepper_fixed", sim, h0=h, fixed=True, method="rk43")
     runners["auto"] = stepper("auto", auto, tolerance=auto_scn.tolerance)
-    # side alone is within 0.01 deg of h = 25 us at a looser tolerance (scripts/step_accuracy.py)
-    runners["auto_loose"] = stepper("auto_loose", auto, tolerance=LOOSE_TOLERANCE)
+    # side's own tolerance (its auto_tolerance, 1e-6) against the 5e-8 default, frontal's
+    runners["auto_default"] = stepper("auto_default", auto, tolerance=adaptive.DEFAULT_TOLERANCE)
     runners["python_auto"] = simulation_run(auto)
     runners["python_fixed"] = simulation_run(sim)
     times = {key: [] for key in runners}
@@ -302,8 +301,9 @@ def time_split(repeats: int) -> dict[str, float]:
             if k:
                 times[key].append(elapsed)
     out = {key: statistics.median(v) for key, v in times.items()}
-    out.update(loose_accepted=last["auto_loose"].history.accepted,
-               loose_rejected=last["auto_loose"].history.rejections)
+    out.update(default_accepted=last["auto_default"].history.accepted,
+               default_rejected=last["auto_default"].history.rejections,
+               default_tolerance=adaptive.DEFAULT_TOLERANCE)
     out.update(steps=steps, h=h, accepted=last["auto"].history.accepted,
                rejected=last["auto"].history.rejections, tolerance=auto_scn.tolerance,
                evaluations=adaptive.EVALUATIONS[adaptive.DEFAULT_METHOD],
@@ -335,9 +335,9 @@ def print_split(t: dict[str, float], repeats: int) -> None:
           f"{t['auto'] / evals * 1e6:.2f} us an evaluation ({t['auto'] / evals / fixed_eval:.2f}x "
           f"a fixed step's: the step control's own cost); {t['both'] / t['auto']:.2f}x the speed "
           f"of the fixed rollout   (target <= 10 ms: {'met' if t['auto'] <= 0.010 else 'missed'})")
-    print(f"   the same at tolerance {LOOSE_TOLERANCE:g} (side's head angles still within 0.01 deg "
-          f"of h = 25 us, not frontal's): {t['auto_loose'] * ms:.1f} ms, {t['loose_accepted']} + "
-          f"{t['loose_rejected']} steps, {t['both'] / t['auto_loose']:.2f}x the speed of the fixed "
+    print(f"   the same at the default tolerance {t['default_tolerance']:g} (frontal's; side's own "
+          f"is its auto_tolerance): {t['auto_default'] * ms:.1f} ms, {t['default_accepted']} + "
+          f"{t['default_rejected']} steps, {t['both'] / t['auto_default']:.2f}x the speed of the fixed "
           f"rollout")
     print(f"   Python: Simulation.run auto {t['python_auto'] * ms:.1f} ms ({(t['python_auto'] - t['auto']) * ms:.1f} "
           f"ms outside C), Simulation.run fixed (mj_step from Python, vom run's path) "
