@@ -8,7 +8,7 @@ scenario's own fixed step, the accepted and rejected steps and the run times.
 
 Head angles: the head's inertial yaw, pitch and roll in Bowman's conventions (SPEC §2;
 vom_mj.laws.kinematics.euler_from_matrix of the head's Bowman matrix), degrees, made
-continuous (record.continuous_euler); the auto run is resampled onto the reference's times
+continuous (record.body_euler); the auto run is resampled onto the reference's times
 (sim.adaptive.resample, cubic Hermite), the fixed run compared at its own times. Run times
 are Simulation.run medians (the stepper in C for auto; mj_step from Python for fixed, as
 `vom run` takes them), one thread. Every auto run is checked with check_prescription.
@@ -27,8 +27,7 @@ import mujoco
 import numpy as np
 
 from vom_mj.crash import scenario as scenario_lib
-from vom_mj.laws import kinematics as kin
-from vom_mj.report.record import continuous_euler
+from vom_mj.report.record import body_euler
 from vom_mj.sim import adaptive
 from vom_mj.sim.simulate import PrescriptionDeviation, check_prescription
 
@@ -37,14 +36,7 @@ REFERENCE_STEP = 2.5e-5
 
 def head_angles(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     """Head yaw, pitch, roll (deg, Bowman, continuous) for each row of qpos."""
-    head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
-    d = mujoco.MjData(m)
-    out = np.empty((len(qpos), 3))
-    for k, q in enumerate(qpos):
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        out[k] = kin.euler_from_matrix(kin.bowman_matrix(d.xmat[head]))
-    return np.degrees(continuous_euler(out))
+    return np.degrees(body_euler(m, qpos, "head"))
 
 
 EXTRA_SETS: list[str] = []  # --set KEY=VALUE for every run (e.g. duration=0.2)

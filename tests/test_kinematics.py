@@ -167,6 +167,27 @@ def test_posture_round_trip_through_mujoco(occ):
                 assert np.allclose(kin.C @ (jp @ d.qvel), p.velocity, atol=1e-10)
 
 
+def test_body_euler_reads_back_the_postures_angles(occ):
+    # record.body_euler (the accuracy tests' head angles) from qpos rows of known postures,
+    # across a yaw wrap: made continuous, so the second row's yaw is near the first's
+    from vom_mj.report.record import body_euler
+
+    m = model.build_model(occ, root=1, root_joint="free")
+    d = mujoco.MjData(m)
+    rows, want = [], []
+    for yaw in (3.1, 3.1 + 0.1):
+        p = state.Posture.upright(occ)
+        p.euler = RNG.uniform(-0.8, 0.8, p.euler.shape)
+        p.euler[-1] = (yaw, 0.4, -0.3)
+        state.apply(m, d, occ, p)
+        rows.append(d.qpos.copy())
+        want.append(p.euler[-1])
+    got = body_euler(m, np.array(rows), "head")
+    np.testing.assert_allclose(got, want, atol=1e-12)   # 3.2 rad, not 3.2 - 2 pi
+    with pytest.raises(ValueError, match="no such body"):
+        body_euler(m, np.array(rows), "hat")
+
+
 # -- joint quantities: values with known answers ------------------------------------------------
 
 def test_torso_joint_values():

@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from vom_mj.crash import scenario as scenario_lib
-from vom_mj.laws import kinematics as kin
-from vom_mj.report.record import continuous_euler
+from vom_mj.report.record import body_euler
 
 REFERENCE_STEP = 2.5e-5
 STANDARD_DEG = 0.01
@@ -22,14 +21,7 @@ AUTO_SCENARIOS = ["frontal", "nbdl-12g", "nbdl-8g", "oblique-chest", "oblique-pe
 
 def head_angles(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     """Head yaw, pitch, roll (deg, Bowman, made continuous) for each row of qpos."""
-    head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
-    d = mujoco.MjData(m)
-    out = np.empty((len(qpos), 3))
-    for k, q in enumerate(qpos):
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        out[k] = kin.euler_from_matrix(kin.bowman_matrix(d.xmat[head]))
-    return np.degrees(continuous_euler(out))
+    return np.degrees(body_euler(m, qpos, "head"))
 
 
 def test_the_list_is_every_library_scenario_that_takes_auto_steps():

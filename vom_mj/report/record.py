@@ -4,7 +4,8 @@ Holds `Record` (the scenario, both models' simulations and trajectories, and the
 full-resolution histories in SI, from results.histories and the comparison model's), the head
 kinematics it adds (`body_omega`, `head_kinematics`: angular velocity and acceleration, Euler
 rates), the angle helpers (`continuous_euler`: Euler histories made continuous across the
-+-90 deg pitch branch and 2 pi wraps; `euler_rates`; `direction`: a heading in words), and the
++-90 deg pitch branch and 2 pi wraps; `body_euler`: a body's from qpos rows; `euler_rates`;
+`direction`: a heading in words), and the
 report constants (DEG, IN, EULER, OMEGA). The tables (tables.py) and plots (plots.py) read it.
 
 Every report assumes evenly spaced rows (CSV rows every output interval, finite-difference
@@ -52,6 +53,21 @@ def continuous_euler(e: np.ndarray) -> np.ndarray:
                 best, dist = c, dd
         out[k] = best
     return out
+
+
+def body_euler(m: mujoco.MjModel, qpos: np.ndarray, body: str = "head") -> np.ndarray:
+    """Inertial yaw, pitch, roll (rad, Bowman: SPEC §2) of `body` at every row of qpos, made
+    continuous (positions only: mj_kinematics on a scratch MjData)."""
+    bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+    if bid < 0:
+        raise ValueError(f"body = {body!r}: the model has no such body")
+    d = mujoco.MjData(m)
+    out = np.empty((len(qpos), 3))
+    for k, q in enumerate(qpos):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        out[k] = kin.euler_from_matrix(kin.bowman_matrix(d.xmat[bid]))
+    return continuous_euler(out)
 
 
 def euler_rates(euler: np.ndarray, omega: np.ndarray) -> np.ndarray:
