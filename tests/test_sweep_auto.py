@@ -1,7 +1,7 @@
 """Sweeps with error-controlled steps (timestep = "auto"): the C stepper's sensors at every
 accepted step, a hard free-release case against a fine fixed-step run, a forced library
-scenario on its prescription, and the refusals (a tolerance without "auto", the reference
-path, the warp engine)."""
+scenario on its prescription, the extremes found between accepted steps (between.py), and
+the refusals (a tolerance without "auto", the reference path, the warp engine)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from click.testing import CliRunner
 
 from vom_mj.cli import main
 from vom_mj.crash import sweep as sw
-from vom_mj.crash.sweep import cases
+from vom_mj.crash.sweep import between, cases
 from vom_mj.crash.sweep.scenarios import FULL, scenario_object
 from vom_mj.sim import adaptive
 
@@ -77,6 +77,68 @@ def test_auto_sweep_runs_forced_side_on_its_prescription():
     assert auto["steps.accepted"] < 300
     worst = max(abs(auto[k] - fine[k]) for k in HEAD_REL)
     assert math.degrees(worst) < 0.005
+
+
+def _side_impacts(**sets) -> sw.Sweep:
+    # 200 ms side impacts at random speed changes (scripts/bench_sweep.py's sweep)
+    return sw.parse_sweep({"scenario": "side", "method": "random", "samples": 4, "seed": 1,
+                           "set": {"duration": 0.2, **sets}, "moments": "none",
+                           "parameters": {"excitation.delta_v": {
+                               "distribution": "uniform", "low": 15.0, "high": 23.0,
+                               "unit": "mph"}}})
+
+
+def test_extremes_between_accepted_steps_are_found(monkeypatch):
+    # case 3 on side's own tolerance (1e-6): the head-to-chest pitch minimum falls between two
+    # accepted steps of a quiet phase. Measured against h = 25 us: 0.0016 deg with the rows
+    # between.refined adds, 0.0120 deg from the accepted steps alone, so 0.005 deg tells them
+    # apart; and the added rows can only widen the steps' own extremes.
+    fine = cases.run_case(_side_impacts(timestep=2.5e-5), 3)
+    auto = cases.run_case(_side_impacts(timestep="auto"), 3)
+    monkeypatch.setattr(between, "refined", lambda m, d, steps, traj, sensors, values, roller:
+                        (steps.time, traj, sensors))
+    alone = cases.run_case(_side_impacts(timestep="auto"), 3)
+    assert all(r["status"] == "ok" for r in (fine, auto, alone))
+    assert math.degrees(max(abs(auto[k] - fine[k]) for k in HEAD_REL)) < 0.005
+    assert math.degrees(max(abs(alone[k] - fine[k]) for k in HEAD_REL)) > 0.005
+    for k in HEAD_REL:
+        assert (auto[k] <= alone[k]) if k.endswith("_min") else (auto[k] >= alone[k])
+    assert auto["head_omega_peak"] >= alone["head_omega_peak"]
+    assert auto["steps.accepted"] == alone["steps.accepted"]
+
+
+def test_added_rows_are_the_interpolated_states_with_their_own_sensors():
+    setup = scenario_object("free").setup({"timestep": "auto", "duration": 0.05,
+                                           "head_roll_rate": 50.0, "muscle_level": 0.5})
+    m, d = setup.model, mujoco.MjData(setup.model)
+    mujoco.mj_setState(m, d, setup.state, FULL)
+    steps = adaptive.run_adaptive(m, d, setup.duration, setup.tolerance, sensors=True)
+    traj = np.repeat(setup.state[None], steps.time.size, axis=0)
+    traj[:, 0], traj[:, 1:1 + m.nq] = steps.time, steps.qpos
+    traj[:, 1 + m.nq:1 + m.nq + m.nv] = steps.qvel
+    traj[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na] = steps.act
+    values = cases.channels(setup, traj, steps.sensordata)
+    spans = between.intervals(values, steps.time.size)
+    assert spans == sorted(set(spans)) and all(b == a + 1 for a, b in spans)
+    times, rows, sensed = between.refined(m, mujoco.MjData(m), steps, traj, steps.sensordata,
+                                          values, cases._rollout_here())
+    assert times.size == steps.time.size + between.POINTS * len(spans)
+    assert np.all(np.diff(times) > 0) and np.isin(steps.time, times).all()
+    np.testing.assert_array_equal(rows[:, 0], times)
+    added = ~np.isin(times, steps.time)
+    qpos, qvel, act = adaptive.resample(m, steps, times[added])
+    np.testing.assert_array_equal(rows[added, 1:1 + m.nq], qpos)
+    np.testing.assert_array_equal(rows[added, 1 + m.nq:1 + m.nq + m.nv], qvel)
+    np.testing.assert_array_equal(rows[added, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na], act)
+    check = mujoco.MjData(m)
+    worst = 0.0
+    for k in np.flatnonzero(added):  # each added row's sensors are mj_forward's at its state
+        mujoco.mj_setState(m, check, rows[k], FULL)
+        mujoco.mj_forward(m, check)
+        worst = max(worst, float(np.max(np.abs(sensed[k] - check.sensordata)
+                                        / (1.0 + np.abs(check.sensordata)))))
+    assert worst < 1e-12
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4  # put back
 
 
 def test_auto_sweep_on_two_threads_gives_the_one_thread_rows():

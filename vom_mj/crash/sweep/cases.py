@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 
 from ...sim import constraints
-from . import compiled
+from . import between, compiled
 from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, scenario_object
 from .spec import Sweep
 
@@ -74,51 +74,71 @@ def _peak(time: np.ndarray, values: np.ndarray) -> tuple[float, float]:
     return float(values[k]), float(time[k])
 
 
-def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray,
-              moments: str = "auto", times: np.ndarray | None = None) -> dict[str, float]:
-    """Summary outputs of one case (SI, Bowman's axes and signs).
-
-    states, sensors: one row per time k h, k = 0..nstep (the initial state first), or per
-    accepted step at `times` (s; error-controlled steps). Peaks are over every step, so none
-    falls between output samples. Keys: head_omega_peak (|omega|,
-    rad/s) and its time _t, head_omega_<roll|pitch|yaw>_peak (|alpha|, |beta|, |gamma|, head
-    axes), head_alpha_peak (|d omega/dt|, rad/s^2) and _t, neck_extension_peak and
-    neck_compression_peak (m from l_eq) and _t, head_rel_<yaw|pitch|roll>_<min|max> (rad,
-    head w.r.t. the chest), muscle_<element>_peak (|F|, N m or N), and per joint and law
-    '<joint>.M_<law>_peak' (|M|, N m; N for the neck length) where the path reports moments.
-    """
+def channels(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray,
+             moments: str = "auto") -> dict[str, np.ndarray]:
+    """Every quantity the summary reduces, one value per row of states and sensors: |omega|
+    (head_omega), |alpha|, |beta|, |gamma| (head_omega_<roll|pitch|yaw>), |d omega/dt|
+    (head_alpha), neck extension and compression (m from l_eq), head_rel_<yaw|pitch|roll> (rad,
+    head w.r.t. the chest), |F| of each muscle (muscle_<element>) and |M| of each law and joint
+    ('<joint>.M_<law>') where the path reports moments."""
     from ...laws.kinematics import C
 
     m = setup.model
-    time = np.arange(sensors.shape[0]) * m.opt.timestep if times is None else np.asarray(times)
-    out: dict[str, float] = {}
+    out: dict[str, np.ndarray] = {}
     omega = _sensor(m, sensors, "head_omega") @ C  # MuJoCo head frame -> Bowman body axes
-    out["head_omega_peak"], out["head_omega_peak_t"] = _peak(time, np.linalg.norm(omega, axis=1))
+    out["head_omega"] = np.linalg.norm(omega, axis=1)
     for k, axis in enumerate(("roll", "pitch", "yaw")):  # alpha, beta, gamma about i, j, k
-        out[f"head_omega_{axis}_peak"] = float(np.max(np.abs(omega[:, k])))
-    alpha = np.linalg.norm(_sensor(m, sensors, "head_alpha"), axis=1)
-    out["head_alpha_peak"], out["head_alpha_peak_t"] = _peak(time, alpha)
+        out[f"head_omega_{axis}"] = np.abs(omega[:, k])
+    out["head_alpha"] = np.linalg.norm(_sensor(m, sensors, "head_alpha"), axis=1)
     ext = _sensor(m, sensors, "neck_length")[:, 0] - setup.l_eq
-    out["neck_extension_peak"], out["neck_extension_peak_t"] = _peak(time, ext)
-    out["neck_compression_peak"], out["neck_compression_peak_t"] = _peak(time, -ext)
+    out["neck_extension"], out["neck_compression"] = ext, -ext
     rel = _bowman_euler(_sensor(m, sensors, "head_rel_quat"))
     for k, axis in enumerate(("yaw", "pitch", "roll")):
-        out[f"head_rel_{axis}_min"] = float(np.min(rel[:, k]))
-        out[f"head_rel_{axis}_max"] = float(np.max(rel[:, k]))
+        out[f"head_rel_{axis}"] = rel[:, k]
     if setup.muscles:
         act = states[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na]
         for k, name in enumerate(setup.muscles):
-            out[f"muscle_{name}_peak"] = float(np.max(np.abs(act[:, k])))
+            out[f"muscle_{name}"] = np.abs(act[:, k])
     if moments == "auto":
-        channels = plugin_channels(m, sensors)
-        if not channels and setup.path == "reference":
-            channels = reference_channels(setup, states)
+        laws = plugin_channels(m, sensors)
+        if not laws and setup.path == "reference":
+            laws = reference_channels(setup, states)
     elif moments == "reference":
-        channels = reference_channels(setup, states)
+        laws = reference_channels(setup, states)
     else:
-        channels = {}
-    for name, values in channels.items():
-        out[f"{name}_peak"] = float(np.max(np.abs(values)))
+        laws = {}
+    out.update({name: np.abs(values) for name, values in laws.items()})
+    return out
+
+
+# the channels whose peak time the summary reports (the others: the peak alone)
+_TIMED = ("head_omega", "head_alpha", "neck_extension", "neck_compression")
+
+
+def summarize(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray,
+              moments: str = "auto", times: np.ndarray | None = None) -> dict[str, float]:
+    """Summary outputs of one case (SI, Bowman's axes and signs): the extremes of `channels`.
+
+    states, sensors: one row per time k h, k = 0..nstep (the initial state first), or per
+    row at `times` (s; error-controlled steps, with the rows between them that
+    between.refined adds). Peaks are over every row, so none falls between output samples.
+    Keys: head_omega_peak (|omega|, rad/s) and its time _t, head_omega_<roll|pitch|yaw>_peak
+    (|alpha|, |beta|, |gamma|, head axes), head_alpha_peak (|d omega/dt|, rad/s^2) and _t,
+    neck_extension_peak and neck_compression_peak (m from l_eq) and _t,
+    head_rel_<yaw|pitch|roll>_<min|max> (rad, head w.r.t. the chest), muscle_<element>_peak
+    (|F|, N m or N), and per joint and law '<joint>.M_<law>_peak' (|M|, N m; N for the neck
+    length) where the path reports moments.
+    """
+    m = setup.model
+    time = np.arange(sensors.shape[0]) * m.opt.timestep if times is None else np.asarray(times)
+    out: dict[str, float] = {}
+    for name, values in channels(setup, states, sensors, moments).items():
+        if name.startswith("head_rel_"):
+            out[f"{name}_min"], out[f"{name}_max"] = float(np.min(values)), float(np.max(values))
+        elif name in _TIMED:
+            out[f"{name}_peak"], out[f"{name}_peak_t"] = _peak(time, values)
+        else:
+            out[f"{name}_peak"] = float(np.max(values))
     return out
 
 
@@ -235,7 +255,8 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
     """run_case with error-controlled steps (timestep = "auto"): the C stepper from the case's
     start to its duration on this thread (it releases the GIL, so a thread pool runs cases
     side by side), the sensors recorded at every accepted step, and the summary's peaks taken
-    over those steps."""
+    over those steps and the rows between them that between.refined adds where the extremes
+    are."""
     from ...sim import adaptive
 
     m = setup.model
@@ -256,7 +277,11 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
     try:
         if setup.forcing is not None:
             _check_forced(setup.forcing, m, traj)
-        out = summarize(setup, traj, steps.sensordata, moments=sweep.moments, times=steps.time)
+        # rows between the accepted steps where the extremes are (between.py), then the peaks
+        times, traj, sensors = between.refined(
+            m, d, steps, traj, steps.sensordata,
+            channels(setup, traj, steps.sensordata, sweep.moments), _rollout_here())
+        out = summarize(setup, traj, sensors, moments=sweep.moments, times=times)
     except CaseFailed as exc:
         return _row_failed_here(sweep, index, str(exc))
     return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out,
