@@ -265,6 +265,35 @@ def test_both_force_paths_agree_in_a_pulse(nbdl, hysteresis):
     assert np.max(np.abs(a.qvel - b.qvel)) <= 1e-6 * (1 + np.max(np.abs(a.qvel)))
 
 
+def test_stepper_takes_the_contacts_hysteresis_as_mj_step_does(nbdl):
+    # the C stepper's fixed steps are MuJoCo's RK4 stages; after each step it must run the
+    # plugins' advance as mj_step does (vom.contact's largest depths and the hysteresis loss
+    # added to its dissipation act): the same states, depths and dissipation to round-off
+    from vom_mj.sim import adaptive
+
+    occ, _ = nbdl
+    v = _hysteretic_nbdl(occ)
+    forcing = vs.vehicle_forcing({"vehicle_x": pulse.half_sine(-15 * MPH, 0.03)})
+    sim = vs.VehicleSimulation(occ, v, forcing=forcing, forcing_horizon=0.05)
+    m, h = sim.m, sim.m.opt.timestep
+    runs = []
+    for stepper in (True, False):
+        d = mujoco.MjData(m)
+        d.qpos[:], d.qvel[:], d.act[:] = sim.d.qpos, sim.d.qvel, sim.d.act
+        if stepper:
+            adaptive.run_adaptive(m, d, 0.04, h0=h, fixed=True, method="rk43")
+        else:
+            mujoco.mj_forward(m, d)
+            for _ in range(round(0.04 / h)):
+                mujoco.mj_step(m, d)
+        runs.append((d.qpos.copy(), d.qvel.copy(), d.act.copy(), largest_depths(m, d).copy()))
+    (q1, v1, a1, dmax1), (q2, v2, a2, dmax2) = runs
+    assert np.max(dmax2) > 1e-3                      # the seat was pressed: hysteresis ran
+    np.testing.assert_allclose(dmax1, dmax2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a1, a2, rtol=1e-10, atol=1e-12)
+    assert np.max(np.abs(q1 - q2)) < 1e-11 and np.max(np.abs(v1 - v2)) < 1e-9
+
+
 def _energy(sim: vs.VehicleSimulation, d, dmax=None) -> dict[str, float]:
     """Energies (J) of the occupant and its vehicle at the state in d: kinetic (all dofs),
     gravity potential, belt springs, contacts' stored energy, occupant laws' potential,

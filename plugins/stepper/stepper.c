@@ -46,7 +46,11 @@
  *
  * Rejected steps leave no trace: the start state (time, qpos, qvel, act, plugin_state) is kept
  * here and restored before each try; its derivative k1 is kept too. Everything else in mjData
- * is recomputed by each stage's mj_forwardSkip.
+ * is recomputed by each stage's mj_forwardSkip. After an accepted step the plugins' advance
+ * callbacks run on it, as mj_advance runs them after a step (vom.contact updates its largest
+ * depths and adds the hysteresis loss to its dissipation act, which the row then holds); the
+ * FSAL derivative is kept, since those updates leave the forces at that state as they were
+ * (the hysteresis law is continuous where the depth passes its old largest value).
  *
  * Thread safety: all memory is allocated per call; nothing global is written, so many mjData
  * may be integrated in parallel.
@@ -244,6 +248,26 @@ static void rkmk(const mjModel* m, mjtNum* out, const mjtNum* vel, const mjtNum*
     mju_cross(b, rot, a);
     for (int k = 0; k < 3; k++) out[adr + k] = vel[adr + k] + 0.5 * a[k] + c * b[k];
   }
+}
+
+/* The plugins' advance callbacks (mj_advance's last part) on the accepted state (qs, vel[last],
+ * as, time tn) put into d; as takes d's act after them. Returns whether any plugin has one. */
+static int advance(const mjModel* m, mjData* d, Work* w, double tn) {
+  int any = 0;
+  for (int i = 0; i < m->nplugin; i++) {
+    const mjpPlugin* p = mjp_getPluginAtSlot(m->plugin[i]);
+    if (!p || !p->advance) continue;
+    if (!any) {
+      mju_copy(d->qpos, w->qs, w->nq);
+      mju_copy(d->qvel, w->vlast, w->nv);
+      if (w->na) mju_copy(d->act, w->as, w->na);
+      d->time = tn;
+      any = 1;
+    }
+    p->advance(m, d, i);
+  }
+  if (any && w->na) mju_copy(w->as, d->act, w->na);
+  return any;
 }
 
 /* Clamp act to actrange where the actuator's activation is limited (as mj_advance does). */
@@ -464,6 +488,13 @@ int vom_step_adaptive(const mjModel* m, mjData* d, VomStepper* s, double* time, 
       mj_rnePostConstraint(m, d);
       mj_sensorAcc(m, d);
       mju_copy(sensordata + (size_t)r * m->nsensordata, d->sensordata, m->nsensordata);
+    }
+    /* the plugins' own end of step, as mj_advance calls it after the state and time moved
+     * (vom.contact: the largest depths and the hysteresis loss added to its act): on the
+     * accepted state, which the row and the next step then take (act included) */
+    if (advance(m, d, &w, tn)) {
+      if (na) mju_copy(act + (size_t)r * na, w.as, na);
+      clean = 0;
     }
     s->err_last = err;
     /* the candidate becomes the start; its derivative (FSAL) is the next k1 */
