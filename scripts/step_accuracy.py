@@ -72,7 +72,7 @@ def measure(name: str, tolerance: float | None, repeats: int, norm: str, method:
     try:
         _, auto = prepared(name, ["timestep=\"auto\""] +
                            ([] if tolerance is None else [f"tolerance={tolerance!r}"]))
-    except scenario_lib.ScenarioError as exc:  # a kind whose own model takes fixed steps only
+    except scenario_lib.ScenarioError as exc:  # a kind that cannot take auto steps
         return {"scenario": name, "skipped": str(exc).split(": ", 2)[-1]}
     if getattr(auto.sim, "tolerance", None) is None:
         return {"scenario": name, "skipped": f"{type(auto.sim).__name__} takes fixed steps only"}

@@ -1,7 +1,8 @@
 """Each library scenario's own tolerance for error-controlled steps (its `auto_tolerance`, else
 the 5e-8 default) keeps its head angles within the 0.01 deg standard of a fixed h = 25 us run
 over the whole crash (issue 9's rule for the default; scripts/step_accuracy.py prints the same
-comparison with the steps and times). The vehicle-driven kinds take fixed steps only."""
+comparison with the steps and times). The vehicle-driven kinds are not held to it here:
+several are not converged even at h = 25 us (tests/test_vehicle.py, README "Known limits")."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ def head_angles(m: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
     return np.degrees(body_euler(m, qpos, "head"))
 
 
-def test_the_list_is_every_library_scenario_that_takes_auto_steps():
+def test_the_list_is_every_library_scenario_not_driven_by_a_vehicle():
     vehicle = {name for name in scenario_lib.builtin_names()
                if scenario_lib.load(name).doc["excitation"].get("kind") == "vehicle"}
     assert sorted(set(scenario_lib.builtin_names()) - vehicle) == AUTO_SCENARIOS

@@ -407,6 +407,42 @@ def test_pulse_driven_scenario_runs_a_short_span(name):
     assert max(worst.values()) < 1e-9
 
 
+def test_vehicle_scenario_on_auto_steps_end_to_end(tmp_path):
+    # `vom run` of a pulse-driven scenario on error-controlled steps: the vehicle's own model
+    # (contacts, belts, the vehicle's forced motion) through the C stepper, reports resampled
+    from vom_mj.crash import scenario as S
+
+    scn = S.load("frontal-pulse", ["duration=0.03", 'timestep="auto"', "video=false"])
+    result = S.run(scn, tmp_path / "out", video=False, progress=False)
+    steps = result.summary["scenario"]["step_control"]
+    assert steps["timestep"] == "auto" and steps["tolerance"] == scn.tolerance == 5e-8
+    assert 0 < steps["accepted_steps"] < 300
+    rows = np.loadtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", skiprows=1)
+    assert np.allclose(np.diff(rows[:, 0]), scn.output_interval, rtol=0, atol=1e-12)
+
+
+def _head_angles(m, qpos):
+    from vom_mj.report.record import body_euler
+
+    return np.degrees(body_euler(m, qpos, "head"))
+
+
+def test_auto_steps_converge_where_the_fixed_default_does_not():
+    # side-pulse over its 150 ms: the head strikes the door after ~80 ms, and the fixed 0.1 ms
+    # default is 4.5 deg off an h = 6.25 us run there (h = 12.5 us: 0.009 deg off it), while
+    # auto steps at the default tolerance are 0.032 deg off. Here against h = 12.5 us.
+    from vom_mj.crash import scenario as S
+
+    base = ["comparison=false", "video=false"]
+    fine = S.prepare(S.load("side-pulse", base + ["timestep=1.25e-5"]))
+    auto = S.prepare(S.load("side-pulse", base + ['timestep="auto"']))
+    ftraj, atraj = fine.sim.run(0.15), auto.sim.run(0.15)
+    grid = ftraj.time[::8]
+    want = _head_angles(fine.sim.m, ftraj.qpos[::8])
+    got = _head_angles(auto.sim.m, atraj.resampled(auto.sim.m, grid).qpos)
+    assert np.abs(got - want).max() < 0.05
+
+
 def test_car_yaw_about_its_centre():
     """The thesis's car yaw (peak rate 7.20 rad/s at 60 ms, stopping at 1.76 s) with its steps
     as 2 ms ramps, about a centre 1 ft behind and 1.25 ft right of the vehicle origin: that

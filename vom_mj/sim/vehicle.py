@@ -182,8 +182,8 @@ class VehicleSimulation(Simulation):
                             f"lies inside the {name} at t = 0; an anchor is a point of the "
                             "vehicle outside the occupant")
 
-    def run(self, duration: float, progress=None) -> Trajectory:
-        """As Simulation.run; then stops with SimulationDiverged naming the time, the pair and
+    def run(self, duration: float, progress=None, **options) -> Trajectory:
+        """As Simulation.run (options: those of integrate_auto, with a tolerance); then stops with SimulationDiverged naming the time, the pair and
         the depth if a contact went deeper than MAX_DEPTH_FRACTION of the ellipsoid's half
         thickness along the normal (the penalty law is a model of a shallow deflection)."""
         if self.path == "reference" and any(p.set_fraction > 0 for p in self.pairs):
@@ -194,7 +194,7 @@ class VehicleSimulation(Simulation):
                                  "reference path are not supported (use the plugin path)")
             traj = self._run_advancing(duration, progress)
         else:
-            traj = super().run(duration, progress)
+            traj = super().run(duration, progress, **options)
         if self.pairs:
             check_depths(self.m, self.pairs, traj)
         return traj

@@ -99,13 +99,10 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
         forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
                                         where=f"{where}: excitation")
         forcing.check_timestep(scn.timestep, scn.duration)
-        if drive.build is not None and scn.tolerance is not None:
-            raise ScenarioError(f"{scn.origins.get('timestep', where)}: timestep = \"auto\": "
-                                f"excitation kind {table['kind']!r} builds a model of its own "
-                                "that takes fixed steps only yet; give a fixed timestep")
         if simulation and drive.build is not None:
             # a kind with a model of its own (vehicle): it builds and starts its simulation
-            sim = drive.build(forcing, scn.timestep, scn.duration)
+            # (its settling, if any, on fixed steps; the crash on the scenario's steps)
+            sim = drive.build(forcing, scn.timestep, scn.duration, tolerance=scn.tolerance)
             posture = sim.posture
         elif drive.build is not None:
             raise ScenarioError(f"{where}: excitation kind {table['kind']!r} cannot run as a "

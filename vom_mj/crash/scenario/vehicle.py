@@ -344,10 +344,11 @@ def excite_vehicle(scn, table: dict, posture) -> Drive:
             + ("; ".join(f"{k} {p.describe()}" for k, p in coords.items()) or "at rest"))
     notes = {"vehicle": vehicle.where, "settle_s": settle}
 
-    def build(forcing, timestep: float, horizon: float, path: str = "plugin"):
+    def build(forcing, timestep: float, horizon: float, path: str = "plugin",
+              tolerance: float | None = None):
         sim = vehicle_stage.VehicleSimulation(scn.occupant, vehicle, seated, forcing=forcing,
                                               timestep=timestep, path=path,
-                                              forcing_horizon=horizon)
+                                              forcing_horizon=horizon, tolerance=tolerance)
         if settle > 0:
             settled = vehicle_stage.settle(scn.occupant, vehicle, seated, path=path,
                                            timestep=timestep, duration=settle)
