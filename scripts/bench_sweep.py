@@ -204,14 +204,19 @@ def auto_section(n: int, r: int) -> None:
 
     print(f"\n4. error-controlled steps against fixed 0.1 ms steps, whole pipeline, {n} cases of "
           f"200 ms (compiled once), medians of {r} runs, crashes/s:")
-    print(f"   sweep   threads  fixed 0.1 ms  auto {DEFAULT_TOLERANCE:g}  ratio  auto 1e-6  ratio")
+    print("   (auto, own: the scenario's own tolerance, side's auto_tolerance 1e-6, free's "
+          f"default {DEFAULT_TOLERANCE:g})")
+    print(f"   sweep   threads  fixed 0.1 ms  auto, own  ratio  auto {DEFAULT_TOLERANCE:g}  ratio"
+          "  auto 1e-6  ratio")
     for label, make in (("side", side), ("free", free)):
         for threads in (1, 2):
             fixed = throughput(make(n), threads, r, once=True)
-            auto = throughput(make(n, timestep="auto"), threads, r, once=True)
+            own = throughput(make(n, timestep="auto"), threads, r, once=True)
+            strict = throughput(make(n, timestep="auto", tolerance=DEFAULT_TOLERANCE), threads,
+                                r, once=True)
             loose = throughput(make(n, timestep="auto", tolerance=1e-6), threads, r, once=True)
-            print(f"   {label:6s}  {threads:7d}  {fixed:12.1f}  {auto:9.1f}  {auto / fixed:5.2f}x"
-                  f"  {loose:9.1f}  {loose / fixed:5.2f}x")
+            print(f"   {label:6s}  {threads:7d}  {fixed:12.1f}  {own:9.1f}  {own / fixed:5.2f}x"
+                  f"  {strict:9.1f}  {strict / fixed:5.2f}x  {loose:9.1f}  {loose / fixed:5.2f}x")
 
 
 if __name__ == "__main__":
