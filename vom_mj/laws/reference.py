@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..occupant.geometry import geometry, muscle_elements, neutral_frames
+from ..occupant.geometry import muscle_elements, neck_rest, neutral_frames
 from ..occupant.parameters import Joint, Occupant
 from . import elements as laws
 from . import kinematics as kin
@@ -52,7 +52,7 @@ class Layout:
             head=bid("head"),
             slide_qpos=int(m.jnt_qposadr[jx]),
             slide_dof=int(m.jnt_dofadr[jx]),
-            s0=geometry(occ).s0,
+            s0=neck_rest(occ),
             muscles=names,
             act_muscle=int(m.actuator_actadr[first]) if first >= 0 else -1,
             act_dissipation=int(m.actuator_actadr[diss]) if diss >= 0 else -1,

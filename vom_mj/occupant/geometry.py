@@ -84,8 +84,13 @@ def geometry(occ: Occupant) -> Geometry:
         com[i + 1] = com[i] + rot[i].T @ lower[i] - rot[i + 1].T @ upper[i]
     nt = np.array([-occ.t0, 0.0, -el[0].length / 2])
     nh = np.array([-occ.head.d, 0.0, occ.head.r])
-    s0 = np.array([0.0, 0.0, -occ.neck.l_eq])
+    s0 = neck_rest(occ)
     return Geometry(com, rot, neutral, upper, lower, nt, nh, s0, nt + s0 - nh)
+
+
+def neck_rest(occ: Occupant) -> np.ndarray:
+    """s0: the neck vector of the reference configuration, (0, 0, -l_eq) in e_1 (m)."""
+    return np.array([0.0, 0.0, -occ.neck.l_eq])
 
 
 def neutral_frames(occ: Occupant) -> list[np.ndarray | None]:

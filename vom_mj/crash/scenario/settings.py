@@ -79,17 +79,20 @@ def resolve(name_or_path: str | Path) -> Path:
         text = str(name_or_path)
         explicit = (text.endswith(".toml") or os.sep in text
                     or (os.altsep is not None and os.altsep in text))
-    names = ", ".join(builtin_names())
     if not text.strip():
         raise ScenarioError(f"{text!r}: a scenario name or file is required (built-in "
-                            f"scenarios: {names})")
+                            f"scenarios: {', '.join(builtin_names())})")
     path = Path(text)
     if not explicit:
+        # a bare name has no separator, so this file is in SCENARIO_DIR (no listing of the
+        # folder on this path: a sweep resolves its scenario for every case)
         builtin = SCENARIO_DIR / f"{text}.toml"
-        if text in builtin_names() and builtin.is_file():
+        if builtin.is_file():
             return builtin
         if path.is_file():
             return path
+    names = ", ".join(builtin_names())
+    if not explicit:
         hint = (f"; '{text}' here is a folder, not a scenario file" if path.is_dir() else
                 "; give a scenario file as a path or with its .toml suffix")
         raise ScenarioError(f"{text}: not a built-in scenario ({names}){hint}")
