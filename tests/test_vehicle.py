@@ -427,10 +427,11 @@ def _head_angles(m, qpos):
     return np.degrees(body_euler(m, qpos, "head"))
 
 
-def test_auto_steps_converge_where_the_fixed_default_does_not():
+def test_auto_steps_converge_where_the_fixed_step_does_not():
     # side-pulse over its 150 ms: the head strikes the door after ~80 ms, and the fixed 0.1 ms
-    # default is 4.5 deg off an h = 6.25 us run there (h = 12.5 us: 0.009 deg off it), while
-    # auto steps at the default tolerance are 0.032 deg off. Here against h = 12.5 us.
+    # step is 4.5 deg off an h = 6.25 us run there (h = 12.5 us: 0.009 deg off it), while
+    # auto steps at the default tolerance (the file's default since) are 0.032 deg off. Here
+    # against h = 12.5 us.
     from vom_mj.crash import scenario as S
 
     base = ["comparison=false", "video=false"]
