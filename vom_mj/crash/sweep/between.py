@@ -24,7 +24,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-POINTS = 7  # states added inside each refined step interval
+POINTS = 3  # states added inside each refined step interval (7 found the same extremes)
 
 
 def intervals(values: dict[str, np.ndarray], rows: int) -> list[tuple[int, int]]:
