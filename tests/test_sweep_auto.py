@@ -30,14 +30,20 @@ def free_sweep(**sets) -> sw.Sweep:
     return dataclasses.replace(base, fixed=tuple({**dict(base.fixed), **sets}.items()))
 
 
-def test_stepper_records_the_sensors_of_every_accepted_step():
-    # the rows' sensordata must be what mj_forward gives at the recorded states: summary head
-    # sensors and the plugin's per-law moment sensors (stops entered within 30 ms here)
-    setup = scenario_object("free").setup({"timestep": "auto", "duration": 0.03,
+def free_release_steps(duration: float):
+    """A free release (50 rad/s head roll, muscles at half) on auto steps, with its sensors."""
+    setup = scenario_object("free").setup({"timestep": "auto", "duration": duration,
                                            "head_roll_rate": 50.0, "muscle_level": 0.5})
     m, d = setup.model, mujoco.MjData(setup.model)
     mujoco.mj_setState(m, d, setup.state, FULL)
-    steps = adaptive.run_adaptive(m, d, setup.duration, setup.tolerance, sensors=True)
+    return setup, adaptive.run_adaptive(m, d, setup.duration, setup.tolerance, sensors=True)
+
+
+def test_stepper_records_the_sensors_of_every_accepted_step():
+    # the rows' sensordata must be what mj_forward gives at the recorded states: summary head
+    # sensors and the plugin's per-law moment sensors (stops entered within 30 ms here)
+    setup, steps = free_release_steps(0.03)
+    m = setup.model
     assert steps.sensordata.shape == (steps.time.size, m.nsensordata) and steps.time.size > 20
     check = mujoco.MjData(m)
     worst = 0.0
@@ -108,11 +114,8 @@ def test_extremes_between_accepted_steps_are_found(monkeypatch):
 
 
 def test_added_rows_are_the_interpolated_states_with_their_own_sensors():
-    setup = scenario_object("free").setup({"timestep": "auto", "duration": 0.05,
-                                           "head_roll_rate": 50.0, "muscle_level": 0.5})
-    m, d = setup.model, mujoco.MjData(setup.model)
-    mujoco.mj_setState(m, d, setup.state, FULL)
-    steps = adaptive.run_adaptive(m, d, setup.duration, setup.tolerance, sensors=True)
+    setup, steps = free_release_steps(0.05)
+    m = setup.model
     traj = np.repeat(setup.state[None], steps.time.size, axis=0)
     traj[:, 0], traj[:, 1:1 + m.nq] = steps.time, steps.qpos
     traj[:, 1 + m.nq:1 + m.nq + m.nv] = steps.qvel
