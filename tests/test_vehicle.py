@@ -428,8 +428,9 @@ def _head_angles(m, qpos):
 
 
 def test_auto_steps_converge_where_the_fixed_step_does_not():
-    # side-pulse over its 150 ms: the head strikes the door after ~80 ms, and the fixed 0.1 ms
-    # step is 4.5 deg off an h = 6.25 us run there (h = 12.5 us: 0.009 deg off it), while
+    # side-pulse over its 150 ms (head in the door 60-72 ms, the pelvis against door and seat
+    # to the end): the fixed 0.1 ms step is 0.002 deg off an h = 6.25 us run over the first
+    # 80 ms and 4.5 deg by 150 ms (h = 12.5 us: 0.009 deg off it), while
     # auto steps at the default tolerance (the file's default since) are 0.032 deg off. Here
     # against h = 12.5 us.
     from vom_mj.crash import scenario as S
