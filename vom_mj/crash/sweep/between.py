@@ -15,8 +15,7 @@ rivals (a second local extreme within the same value, far away) is not refined: 
 largest and smallest row of each channel are.
 
 The sensors come from one mujoco.rollout call of one explicit Euler step from every added
-state: rollout records the sensors of the forward dynamics at the state a step starts from,
-and Euler's step is one evaluation (the template's integrator is put back after).
+state (scenarios.sensors_at, as the warp engine reads its worlds' sensors).
 """
 
 from __future__ import annotations
@@ -47,6 +46,7 @@ def refined(m: mujoco.MjModel, d: mujoco.MjData, steps, traj: np.ndarray,
     POINTS rows added inside each step interval beside each channel's extremes, in time
     order. d: scratch data of m (overwritten); roller: a mujoco.rollout.Rollout."""
     from ...sim import adaptive
+    from .scenarios import full_states, sensors_at
 
     times = np.asarray(steps.time, dtype=float)
     spans = intervals(values, times.size)
@@ -54,18 +54,9 @@ def refined(m: mujoco.MjModel, d: mujoco.MjData, steps, traj: np.ndarray,
         return times, traj, sensors
     s = np.arange(1, POINTS + 1) / (POINTS + 1)
     extra_t = np.concatenate([times[a] + s * (times[b] - times[a]) for a, b in spans])
-    qpos, qvel, act = adaptive.resample(m, steps, extra_t)
-    extra = np.repeat(traj[:1], extra_t.size, axis=0)  # the start's other parts, as the steps
-    nq, nv, na = m.nq, m.nv, m.na
-    extra[:, 0] = extra_t
-    extra[:, 1:1 + nq], extra[:, 1 + nq:1 + nq + nv] = qpos, qvel
-    extra[:, 1 + nq + nv:1 + nq + nv + na] = act
-    integrator = m.opt.integrator
-    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-    try:
-        _, extra_sensors = roller.rollout(m, d, extra, nstep=1)
-    finally:
-        m.opt.integrator = integrator
+    # the start's other parts, as the steps have them
+    extra = full_states(m, traj[0], extra_t, *adaptive.resample(m, steps, extra_t))
+    extra_sensors = sensors_at(m, d, extra, roller)
     order = np.argsort(np.concatenate([times, extra_t]), kind="stable")
     return (np.concatenate([times, extra_t])[order], np.vstack([traj, extra])[order],
-            np.vstack([sensors, extra_sensors[:, 0]])[order])
+            np.vstack([sensors, extra_sensors])[order])

@@ -13,7 +13,7 @@ import numpy as np
 
 from ...sim import constraints
 from . import between, compiled
-from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, scenario_object
+from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, full_states, scenario_object
 from .spec import Sweep
 
 
@@ -268,12 +268,7 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
                                 f"simulation diverged at t = {exc.time:.6g} s: {exc.cause}")
     # rows in the layout of the fixed path's states (full physics), the start's other parts
     # (plugin state and the like) kept: summarize reads time, qpos, qvel and act
-    traj = np.repeat(setup.state[None], steps.time.size, axis=0)
-    nq, nv, na = m.nq, m.nv, m.na
-    traj[:, 0] = steps.time
-    traj[:, 1:1 + nq] = steps.qpos
-    traj[:, 1 + nq:1 + nq + nv] = steps.qvel
-    traj[:, 1 + nq + nv:1 + nq + nv + na] = steps.act
+    traj = full_states(m, setup.state, steps.time, steps.qpos, steps.qvel, steps.act)
     try:
         if setup.forcing is not None:
             _check_forced(setup.forcing, m, traj)

@@ -160,6 +160,32 @@ def full_state(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
     return out
 
 
+def full_states(m: mujoco.MjModel, start: np.ndarray, time, qpos, qvel, act) -> np.ndarray:
+    """Rows of full-physics states at `time` (s) with these qpos, qvel and act, their other
+    parts (plugin state and the like) those of the full state `start`."""
+    nq, nv, na = m.nq, m.nv, m.na
+    rows = np.repeat(np.asarray(start)[None], len(time), axis=0)
+    rows[:, 0] = time
+    rows[:, 1:1 + nq] = qpos
+    rows[:, 1 + nq:1 + nq + nv] = qvel
+    rows[:, 1 + nq + nv:1 + nq + nv + na] = act
+    return rows
+
+
+def sensors_at(m: mujoco.MjModel, d: mujoco.MjData, states: np.ndarray, roller) -> np.ndarray:
+    """The model's sensors at each full-physics state (rows): one mujoco.rollout call
+    (`roller`) of one explicit Euler step from every state. rollout records the sensors of
+    the forward dynamics at the state a step starts from, and Euler's step is one evaluation;
+    the model's integrator is put back after. d: scratch data of m (overwritten)."""
+    integrator = m.opt.integrator
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    try:
+        _, sensors = roller.rollout(m, d, states, nstep=1)
+    finally:
+        m.opt.integrator = integrator
+    return sensors[:, 0]
+
+
 class LibraryScenario:
     """Sweep adapter of a vom_mj.crash.scenario scenario (a built-in name or a file): settings are
     its `--set` keys (scenario keys such as duration or excitation.delta_v, or occupant

@@ -37,7 +37,7 @@ import mujoco
 import numpy as np
 
 from . import cases
-from .scenarios import FULL, tabulated
+from .scenarios import FULL, full_states, sensors_at, tabulated
 from .spec import Sweep
 
 MAX_WORLDS = 256   # worlds per batch at most: bounds the recorded trajectories' memory
@@ -151,11 +151,11 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray, act: np.n
     plugin-path model at each recorded state (what rollout records at that step).
 
     The sensors come from one mujoco.rollout call of one step from every recorded state, with
-    the Euler integrator (its mj_forward computes the sensors at the start state, as every
-    integrator's does; only the discarded step after it is cheaper than RK4's): 2,000 states
-    in ~14 ms, where a Python loop of mj_forward took ~26 ms. The plugin-path setup is this
-    thread's compiled template (cases._setup_case), valid until its next case of the same
-    structure: it is used up here, before the next case's. A forced case's coordinates are
+    the Euler integrator (scenarios.sensors_at: its mj_forward computes the sensors at the
+    start state, as every integrator's does; only the discarded step after it is cheaper than
+    RK4's): 2,000 states in ~14 ms, where a Python loop of mj_forward took ~26 ms. The
+    plugin-path setup is this thread's compiled template (cases._setup_case), valid until its
+    next case of the same structure: it is used up here, before the next case's. A forced case's coordinates are
     checked against its prescription (cases._check_forced) to prescription_tol (default: the
     CPU engines' 1e-6 SI, relative to 1 + max |q|)."""
     setup = cases._setup_case(sweep, index, "plugin")
@@ -164,11 +164,8 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray, act: np.n
     m = setup.model
     m.opt.disableflags |= cases._RUN_FLAGS   # as run_case: changes no number, skips work
     d = setup.data if setup.data is not None else mujoco.MjData(m)
-    states = np.tile(setup.state, (qpos.shape[0], 1))
-    states[:, 0] = np.arange(qpos.shape[0]) * m.opt.timestep
-    states[:, 1:1 + m.nq] = qpos
-    states[:, 1 + m.nq:1 + m.nq + m.nv] = qvel
-    states[:, 1 + m.nq + m.nv:1 + m.nq + m.nv + m.na] = act
+    states = full_states(m, setup.state, np.arange(qpos.shape[0]) * m.opt.timestep, qpos, qvel,
+                         act)
     # Row 0 is the start the world was given: the case's own float64 state (the recorded one is
     # its float32 rounding, which vom.forcing would report as off the prescription at t = 0).
     states[0] = setup.state
@@ -176,13 +173,8 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray, act: np.n
         cases._check_trajectory(m, states)
         if setup.forcing is not None:
             cases._check_forced(setup.forcing, m, states, tol=prescription_tol)
-        integrator = m.opt.integrator
-        m.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-        try:
-            _, sensors = cases._rollout_here().rollout(m, d, states, nstep=1)
-        finally:
-            m.opt.integrator = integrator
-        out = cases.summarize(setup, states, sensors[:, 0], moments=sweep.moments)
+        sensors = sensors_at(m, d, states, cases._rollout_here())
+        out = cases.summarize(setup, states, sensors, moments=sweep.moments)
     except cases.CaseFailed as exc:
         return cases._row_failed(sweep, index, str(exc))
     return {"case": index, "status": "ok", "reason": "", **sweep.inputs(index), **out}
