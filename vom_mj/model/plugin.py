@@ -271,8 +271,6 @@ def _packed(values) -> str:
     """Exact text of a float array: decimal repr when short, else "base64:" and the base64 of
     its little-endian IEEE-754 doubles (plugins/forcing/arrays.c reads both)."""
     a = np.ascontiguousarray(values, dtype="<f8").ravel()
-    if not np.all(np.isfinite(a)):
-        raise ValueError("plugin config: the forcing tables must be finite")
     if a.size <= PACK_ABOVE:
         return _numbers(a.tolist())
     return "base64:" + base64.b64encode(a.tobytes()).decode("ascii")
@@ -308,13 +306,14 @@ def forcing_config(tables, offsets, tolerance: float | None = None,
     cfg = {"knots": " ".join(str(c.size) for c in cols[0])}
     data = {}
     for key, col in zip(FORCING_TABLES, cols):
-        if numeric is None:
-            cfg[key] = _packed(np.concatenate(col))
-            continue
-        data[numeric[key]] = np.concatenate(col)
-        if not np.all(np.isfinite(data[numeric[key]])):
+        values = np.concatenate(col)
+        if not np.all(np.isfinite(values)):
             raise ValueError("plugin config: the forcing tables must be finite")
-        cfg[key] = "numeric:" + numeric[key]
+        if numeric is None:
+            cfg[key] = _packed(values)
+        else:
+            data[numeric[key]] = values
+            cfg[key] = "numeric:" + numeric[key]
     cfg["qpos_offset"] = _numbers(offsets)
     if tolerance is not None:
         cfg["tolerance"] = _numbers([tolerance])

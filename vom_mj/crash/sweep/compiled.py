@@ -174,13 +174,10 @@ class Template:
         self.d = mujoco.MjData(self.m)
         self.regions = {name: self._region(name, padded[name]) for name in padded}
         self.tables = {}  # numeric element name: its slice of m.numeric_data
-        for name, data in tables.items():
+        for name in tables:
             k = mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_NUMERIC, name)
-            adr, size = int(self.m.numeric_adr[k]), int(self.m.numeric_size[k])
-            if size != data.size:
-                raise RuntimeError(f"numeric element {name!r}: {size} values compiled for a "
-                                   f"table of {data.size}")
-            self.tables[name] = slice(adr, adr + size)
+            adr = int(self.m.numeric_adr[k])
+            self.tables[name] = slice(adr, adr + int(self.m.numeric_size[k]))
 
     def _revision(self) -> str:
         return f"r{self.revision}"
