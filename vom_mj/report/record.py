@@ -5,8 +5,8 @@ full-resolution histories in SI, from results.histories and the comparison model
 kinematics it adds (`body_omega`, `head_kinematics`: angular velocity and acceleration, Euler
 rates), the angle helpers (`continuous_euler`: Euler histories made continuous across the
 +-90 deg pitch branch and 2 pi wraps; `body_euler`: a body's from qpos rows; `euler_rates`;
-`direction`: a heading in words), and the
-report constants (DEG, IN, EULER, OMEGA). The tables (tables.py) and plots (plots.py) read it.
+`direction`: a heading in words), and the report constants (DEG, IN, EULER, OMEGA). The
+tables (tables.py) and plots (plots.py) read it.
 
 Every report assumes evenly spaced rows (CSV rows every output interval, finite-difference
 rates, CFC filters, ISO-MME channels). An error-controlled run (timestep = "auto") records

@@ -183,7 +183,8 @@ def run_adaptive(m: mujoco.MjModel, d: mujoco.MjData, t_end: float,
     steps of h0 with the same stages and no control). h0: the first step to try (default
     m.opt.timestep). sensors: also record the model's sensors at every row (Steps.sensordata;
     computed in C after each accepted step, so peaks can be taken from every step).
-    force_reject: tests only, reject accepted step number k once (retried with the same step). progress(seconds) gets the simulated time covered by each chunk. Raises
+    force_reject: tests only, reject accepted step number k once (retried with the same
+    step). progress(seconds) gets the simulated time covered by each chunk. Raises
     StepFailure (time, cause) when the step falls below h_min, a state turns non-finite or a
     velocity passes VMAX, and when more than max_steps steps are needed. On return d holds
     the end state, its forward dynamics computed (sensors skipped)."""

@@ -183,9 +183,10 @@ class VehicleSimulation(Simulation):
                             "vehicle outside the occupant")
 
     def run(self, duration: float, progress=None, **options) -> Trajectory:
-        """As Simulation.run (options: those of integrate_auto, with a tolerance); then stops with SimulationDiverged naming the time, the pair and
-        the depth if a contact went deeper than MAX_DEPTH_FRACTION of the ellipsoid's half
-        thickness along the normal (the penalty law is a model of a shallow deflection)."""
+        """As Simulation.run (options: those of integrate_auto, with a tolerance); then stops
+        with SimulationDiverged naming the time, the pair and the depth if a contact went
+        deeper than MAX_DEPTH_FRACTION of the ellipsoid's half thickness along the normal (the
+        penalty law is a model of a shallow deflection)."""
         if self.path == "reference" and any(p.set_fraction > 0 for p in self.pairs):
             if not duration > 0:
                 raise ValueError(f"duration = {duration!r}: allowed range is > 0 s")

@@ -21,8 +21,8 @@ from .values import ScenarioError
 # The scenario files: package data of vom_mj.crash.scenarios.
 SCENARIO_DIR = Path(__file__).parent.parent / "scenarios"
 TOP_KEYS = {"name", "title", "section", "source", "occupant", "duration", "timestep",
-            "tolerance", "auto_tolerance", "output_interval", "camera", "comparison", "video", "parameters",
-            "initial", "excitation"}
+            "tolerance", "auto_tolerance", "output_interval", "camera", "comparison", "video",
+            "parameters", "initial", "excitation"}
 CAMERAS = ("side", "front", "oblique", "top")
 # timestep = "auto": error-controlled steps (vom_mj.sim.adaptive); the scenario's timestep is
 # then this nominal step: the first step tried, the comparison model's step and the grid the
@@ -91,17 +91,14 @@ def resolve(name_or_path: str | Path) -> Path:
             return builtin
         if path.is_file():
             return path
-    names = ", ".join(builtin_names())
-    if not explicit:
         hint = (f"; '{text}' here is a folder, not a scenario file" if path.is_dir() else
                 "; give a scenario file as a path or with its .toml suffix")
-        raise ScenarioError(f"{text}: not a built-in scenario ({names}){hint}")
-    if path.is_dir():
-        raise ScenarioError(f"{text}: is a folder, not a scenario file (built-in scenarios: "
-                            f"{names})")
-    if not path.is_file():
-        raise ScenarioError(f"{text}: no such scenario file (built-in scenarios: {names})")
-    return path
+        raise ScenarioError(f"{text}: not a built-in scenario ({', '.join(builtin_names())})"
+                            f"{hint}")
+    if path.is_file():
+        return path
+    what = "is a folder, not a scenario file" if path.is_dir() else "no such scenario file"
+    raise ScenarioError(f"{text}: {what} (built-in scenarios: {', '.join(builtin_names())})")
 
 
 def parse_value(text: str):
