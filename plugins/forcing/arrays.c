@@ -37,13 +37,19 @@ static int little_endian(void) {
   return first == 1;
 }
 
+/* The length of text without its trailing blanks (config slots are padded with spaces). */
+static size_t trimmed_length(const char* text) {
+  size_t len = strlen(text);
+  while (len && (text[len - 1] == ' ' || text[len - 1] == '\n' || text[len - 1] == '\t' ||
+                 text[len - 1] == '\r')) len--;
+  return len;
+}
+
 /* Decode base64 text (no whitespace inside, '=' padding at the end) of little-endian doubles
  * into a new array; returns the number of doubles or -1 (message in err). */
 static long decode_base64(const char* text, double** out, char* err, size_t nerr,
                           const char* who, const char* key) {
-  size_t len = strlen(text);
-  while (len && (text[len - 1] == ' ' || text[len - 1] == '\n' || text[len - 1] == '\t' ||
-                 text[len - 1] == '\r')) len--;
+  size_t len = trimmed_length(text);
   size_t pad = 0;
   while (pad < 2 && len > pad && text[len - 1 - pad] == '=') pad++;
   if (len % 4) {
@@ -108,9 +114,7 @@ static long decode_base64(const char* text, double** out, char* err, size_t nerr
 static long copy_numeric(const mjModel* m, const char* name, double** out, char* err,
                          size_t nerr, const char* who, const char* key) {
   char id[128];
-  size_t len = strlen(name);
-  while (len && (name[len - 1] == ' ' || name[len - 1] == '\n' || name[len - 1] == '\t' ||
-                 name[len - 1] == '\r')) len--;
+  size_t len = trimmed_length(name);
   if (len == 0 || len >= sizeof(id)) {
     snprintf(err, nerr, "%s: config '%s': 'numeric:' needs the name of a numeric element "
              "(1 to %zu characters)", who, key, sizeof(id) - 1);
