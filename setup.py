@@ -41,6 +41,7 @@ SOURCES = [
     "plugins/contact/laws.c",
     "plugins/forcing/forcing.c",  # vom.forcing: config, actuator binding, the solve, callbacks
     "plugins/forcing/arrays.c",  # its config's number arrays (decimal or base64)
+    "plugins/forcing/solve.c",  # its solve for the forcing forces (general, top of the tree)
     "plugins/stepper/stepper.c",  # error-controlled RK4 (called through ctypes, not a plugin)
 ]
 HEADERS = [
@@ -53,6 +54,7 @@ HEADERS = [
     "plugins/contact/laws.h",
     "plugins/forcing/forcing.h",
     "plugins/forcing/arrays.h",
+    "plugins/forcing/solve.h",
     "plugins/stepper/stepper.h",
 ]
 

@@ -429,20 +429,27 @@ def _head_angles(m, qpos):
 
 def test_auto_steps_converge_where_the_fixed_step_does_not():
     # side-pulse over its 150 ms (head in the door 60-72 ms, the pelvis against door and seat
-    # to the end): the fixed 0.1 ms step is 0.002 deg off an h = 6.25 us run over the first
-    # 80 ms and 4.5 deg by 150 ms (h = 12.5 us: 0.009 deg off it), while
-    # auto steps at the default tolerance (the file's default since) are 0.032 deg off. Here
-    # against h = 12.5 us.
+    # to the end). After ~80 ms this crash is ill-conditioned: 1e-13 rad/s added to one start
+    # velocity moves the h = 12.5 us run's head angles by 0.04 deg, 1e-11 by 0.13-0.18 deg (the
+    # difference grows ~500/s from 76 ms on, with tenfold jumps at 99 and 108 ms), so no two
+    # integrations can agree closer than that, and a change of round-off (another order of the
+    # forcing's sums) moved the auto run's distance from it between 0.026 and 0.059 deg. The
+    # fixed 0.1 ms step is 2.9 deg off that run; auto steps at the file's tolerance stay within
+    # the conditioning (< 0.25 deg), over ten times closer.
     from vom_mj.crash import scenario as S
 
     base = ["comparison=false", "video=false"]
     fine = S.prepare(S.load("side-pulse", base + ["timestep=1.25e-5"]))
     auto = S.prepare(S.load("side-pulse", base + ['timestep="auto"']))
-    ftraj, atraj = fine.sim.run(0.15), auto.sim.run(0.15)
+    fixed = S.prepare(S.load("side-pulse", base + ["timestep=1e-4"]))
+    ftraj, atraj, xtraj = fine.sim.run(0.15), auto.sim.run(0.15), fixed.sim.run(0.15)
     grid = ftraj.time[::8]
     want = _head_angles(fine.sim.m, ftraj.qpos[::8])
     got = _head_angles(auto.sim.m, atraj.resampled(auto.sim.m, grid).qpos)
-    assert np.abs(got - want).max() < 0.05
+    np.testing.assert_allclose(xtraj.time, grid, rtol=0, atol=1e-12)
+    off_fixed = np.abs(_head_angles(fixed.sim.m, xtraj.qpos) - want).max()
+    off_auto = np.abs(got - want).max()
+    assert off_auto < 0.25 and off_auto < 0.1 * off_fixed
 
 
 def test_car_yaw_about_its_centre():

@@ -1,7 +1,7 @@
 /* vom.forcing: exact forced motion (SPEC §5, thesis §7) as a MuJoCo actuator plugin. This
- * file holds the plugin: its config and actuator binding, the solve, and its callbacks; the
- * config's number arrays (decimal or base64) are read by arrays.c. At ~540 lines it is one
- * cohesive thing: the solve and the callbacks share one instance struct and its tables.
+ * file holds the plugin: its config and actuator binding, the right-hand side of the solve, and
+ * its callbacks; the config's number arrays (decimal or base64) are read by arrays.c, and the
+ * solve for the forcing forces is solve.c.
  *
  * Any subset of the slide and hinge coordinates can be prescribed as q(t), qdot(t), qacc(t).
  * One actuator per forced coordinate (joint transmission on the forced joint, gear 1, no state)
@@ -14,7 +14,8 @@
  *
  * with f0 every other smooth force (qfrc_passive - qfrc_bias + qfrc_applied + the other
  * actuators' forces + xfrc_applied), solved jointly for all forced dofs with the model's own
- * factorization of M (M = L' D L, qLD: half solves with mj_solveM2, see evaluate). The free
+ * factorization of M (M = L' D L, qLD: solve.c; when the forced dofs are the top of the tree, as
+ * for a forced root element, by the reduced system on the free dofs instead). The free
  * coordinates then obey the reduced equations (7.1.1-7.1.4): this is the same computation as
  * vom_mj/sim/forcing.py's mjcb_control, done in C so that a forced model is self-contained and
  * runs without Python (mujoco.rollout threads, simulate, C programs).
@@ -68,6 +69,7 @@
 #include <mujoco/mujoco.h>
 
 #include "arrays.h"
+#include "solve.h"
 
 #define PLUGIN_NAME VOM_FORCING_NAME
 #define TIME_TOL 1e-9
@@ -90,6 +92,9 @@ static void forcing_clear(Forcing* f) {
   free(f->qa);
   free(f->offset);
   free(f->other);
+  free(f->forced);
+  free(f->f0);
+  free(f->a);
   free(f->rhs);
   free(f->sol);
   free(f->sqrtinvd);
@@ -140,13 +145,17 @@ static Forcing* forcing_new(const mjModel* m, int instance, char* err, size_t ne
   f->count = (int*)calloc((size_t)k, sizeof(int));
   f->other = (int*)calloc((size_t)m->nu + 1, sizeof(int));
   f->rhs = (mjtNum*)calloc((size_t)((k + 1) * nv), sizeof(mjtNum));
-  f->sol = (mjtNum*)calloc((size_t)((k + 1) * nv), sizeof(mjtNum));
+  f->sol = (mjtNum*)calloc((size_t)((k + 1 > 3 ? k + 1 : 3) * nv), sizeof(mjtNum));
   f->A = (mjtNum*)calloc((size_t)(k * k), sizeof(mjtNum));
   f->b = (mjtNum*)calloc((size_t)k, sizeof(mjtNum));
   f->sqrtinvd = (mjtNum*)calloc((size_t)nv, sizeof(mjtNum));
   f->rate = (double*)calloc((size_t)k, sizeof(double));
+  f->forced = (unsigned char*)calloc((size_t)nv, 1);
+  f->f0 = (mjtNum*)calloc((size_t)nv, sizeof(mjtNum));
+  f->a = (mjtNum*)calloc((size_t)k, sizeof(mjtNum));
   if (!f->actuator || !f->outadr || !f->dof || !f->qposadr || !f->first || !f->count ||
-      !f->other || !f->rhs || !f->sol || !f->A || !f->b || !f->sqrtinvd || !f->rate) {
+      !f->other || !f->rhs || !f->sol || !f->A || !f->b || !f->sqrtinvd || !f->rate ||
+      !f->forced || !f->f0 || !f->a) {
     snprintf(err, nerr, PLUGIN_NAME ": out of memory");
     goto fail;
   }
@@ -205,6 +214,9 @@ static Forcing* forcing_new(const mjModel* m, int instance, char* err, size_t ne
     }
     j++;
   }
+  /* the solve's right-hand sides: the unit vectors on F, fixed (f0 follows them per call) */
+  for (j = 0; j < k; j++) f->rhs[j * nv + f->dof[j]] = 1.0;
+  f->top = vom_forcing_top_of_tree(m, f->dof, k, f->forced);
 
   /* tables */
   if (read_array(m, instance, "knots", &knots, &nknots, err, nerr)) goto fail;
@@ -353,39 +365,6 @@ static void check_initial(const mjModel* m, const mjData* d, Forcing* f) {
   }
 }
 
-/* Solve A x = b in place (x in b), A k x k row-major, partial pivoting; 0 if singular. */
-static int solve_small(mjtNum* A, mjtNum* b, int k) {
-  for (int c = 0; c < k; c++) {
-    int p = c;
-    for (int r = c + 1; r < k; r++) {
-      if (fabs(A[r * k + c]) > fabs(A[p * k + c])) p = r;
-    }
-    if (A[p * k + c] == 0.0) return 0;
-    if (p != c) {
-      for (int i = 0; i < k; i++) {
-        mjtNum s = A[c * k + i];
-        A[c * k + i] = A[p * k + i];
-        A[p * k + i] = s;
-      }
-      mjtNum s = b[c];
-      b[c] = b[p];
-      b[p] = s;
-    }
-    for (int r = c + 1; r < k; r++) {
-      mjtNum g = A[r * k + c] / A[c * k + c];
-      if (g == 0.0) continue;
-      for (int i = c; i < k; i++) A[r * k + i] -= g * A[c * k + i];
-      b[r] -= g * b[c];
-    }
-  }
-  for (int c = k - 1; c >= 0; c--) {
-    mjtNum s = b[c];
-    for (int i = c + 1; i < k; i++) s -= A[c * k + i] * b[i];
-    b[c] = s / A[c * k + c];
-  }
-  return 1;
-}
-
 static void set_nan(const Forcing* f, mjData* d) {
   for (int j = 0; j < f->k; j++) d->actuator_force[f->outadr[j]] = NAN;
 }
@@ -454,10 +433,8 @@ static void evaluate(const mjModel* m, mjData* d, Forcing* f) {
     }
   }
 
-  /* right-hand sides: unit vectors on the forced dofs, then f0 */
-  mjtNum* f0 = f->rhs + k * nv;
-  mju_zero(f->rhs, (k + 1) * nv);
-  for (int j = 0; j < k; j++) f->rhs[j * nv + f->dof[j]] = 1.0;
+  /* f0: every other smooth force */
+  mjtNum* f0 = f->f0;
   mju_sub(f0, d->qfrc_passive, d->qfrc_bias, nv);
   mju_addTo(f0, d->qfrc_applied, nv);
   add_other_actuators(m, d, f, f0);
@@ -475,21 +452,9 @@ static void evaluate(const mjModel* m, mjData* d, Forcing* f) {
       mj_applyFT(m, d, xfrc, xfrc + 3, d->xipos + 3 * b, b, f0);
     }
   }
-
-  /* With this stage's factorization M = L' D L (qLD, from mj_fwdPosition), M^-1 = X' X for
-   * X = D^-1/2 L^-T: so (M^-1)_FF = X_F X_F' and (M^-1 f0)_F = X_F (X f0), from one half solve
-   * per right-hand side (mj_solveM2; nearly free for e_F when F are root dofs). */
-  for (int i = 0; i < nv; i++) f->sqrtinvd[i] = sqrt(d->qLDiagInv[i]);
-  mj_solveM2(m, d, f->sol, f->rhs, f->sqrtinvd, k + 1);
-  const mjtNum* z = f->sol + k * nv;
-  for (int r = 0; r < k; r++) {
-    const mjtNum* xr = f->sol + r * nv;
-    for (int c = 0; c <= r; c++) {
-      f->A[r * k + c] = f->A[c * k + r] = mju_dot(xr, f->sol + c * nv, nv);
-    }
-    f->b[r] = lookup(f, r, f->qa, t) - mju_dot(xr, z, nv);
-  }
-  if (!solve_small(f->A, f->b, k)) {
+  for (int j = 0; j < k; j++) f->a[j] = lookup(f, j, f->qa, t);
+  /* lambda with this stage's factorization of M (qLD, from mj_fwdPosition): solve.c */
+  if (!vom_forcing_lambda(m, d, f, f->a)) {
     set_nan(f, d);
     return;
   }

@@ -28,8 +28,14 @@ typedef struct {
   double tol;
   int* other;         /* actuators not bound to this instance */
   int nother;
-  mjtNum* rhs;        /* (k + 1) x nv: unit vectors on F, then f0 */
-  mjtNum* sol;        /* (k + 1) x nv: D^-1/2 L^-T rhs (M = L' D L) */
+  /* the solve (solve.c) */
+  int top;                 /* every ancestor of a forced dof is forced: the reduced solve */
+  unsigned char* forced;   /* nv: 1 on the forced dofs */
+  mjtNum* f0;         /* nv: every other smooth force */
+  mjtNum* a;          /* k: the prescribed accelerations at this evaluation */
+  mjtNum* rhs;        /* (k + 1) x nv: unit vectors on F (set at init), then f0 */
+  mjtNum* sol;        /* max(k + 1, 3) x nv: D^-1/2 L^-T rhs (M = L' D L); the reduced
+                       * solve's work */
   mjtNum* sqrtinvd;   /* nv: D^-1/2 */
   double* rate;       /* per coordinate: knots per second, (count - 1) / (t_last - t_first), the
                        * first guess of vom_forcing_search (0 for a one-row table) */
