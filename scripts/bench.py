@@ -249,7 +249,8 @@ def time_split(repeats: int) -> dict[str, float]:
 
     def model(laws: bool, forcing: bool) -> mujoco.MjModel:
         spec = model_stage.build_spec(occ, forces="plugin" if laws else "reference",
-                                      refs=sim.laws.refs if laws else None, **options)
+                                      refs=sim.laws.refs if laws else None, drawn=False,
+                                      **options)
         if forcing:
             add_forcing(spec, prep.forcing, (steps + 1) * h, timestep=h, model=sim.m)
         return spec.compile()

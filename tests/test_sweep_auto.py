@@ -95,22 +95,48 @@ def _side_impacts(**sets) -> sw.Sweep:
 
 
 def test_extremes_between_accepted_steps_are_found(monkeypatch):
-    # case 3 on side's own tolerance (1e-6): the head-to-chest pitch minimum falls between two
-    # accepted steps of a quiet phase. Measured against h = 25 us: 0.0016 deg with the rows
-    # between.refined adds, 0.0120 deg from the accepted steps alone, so 0.005 deg tells them
-    # apart; and the added rows can only widen the steps' own extremes.
+    # case 3 on side's own tolerance (1e-6) holds its head-to-chest extremes to an h = 25 us run
     fine = cases.run_case(_side_impacts(timestep=2.5e-5), 3)
     auto = cases.run_case(_side_impacts(timestep="auto"), 3)
-    monkeypatch.setattr(between, "refined", lambda m, d, steps, traj, sensors, values, roller:
-                        (steps.time, traj, sensors))
-    alone = cases.run_case(_side_impacts(timestep="auto"), 3)
-    assert all(r["status"] == "ok" for r in (fine, auto, alone))
     assert math.degrees(max(abs(auto[k] - fine[k]) for k in HEAD_REL)) < 0.005
-    assert math.degrees(max(abs(alone[k] - fine[k]) for k in HEAD_REL)) > 0.005
-    for k in HEAD_REL:
-        assert (auto[k] <= alone[k]) if k.endswith("_min") else (auto[k] >= alone[k])
-    assert auto["head_omega_peak"] >= alone["head_omega_peak"]
-    assert auto["steps.accepted"] == alone["steps.accepted"]
+    # What the added rows are for, on a looser tolerance (longer steps): each case's extremes
+    # against those of its own motion between the steps (the steps' cubic Hermite every 20 us,
+    # the sensors there). Where an accepted step lands beside an extreme depends on round-off
+    # (a change of the forcing's sums moved side-1e-6's case 3 from 0.012 to 0.002 deg), so the
+    # four cases are taken together. Measured: the steps alone 0.0026-0.0045 deg short, with the
+    # added rows 0.00012-0.0002 deg.
+    sweep = _side_impacts(timestep="auto", tolerance=1e-5)
+    real = between.refined
+    seen = {}
+
+    def spy(m, d, steps, traj, sensors, values, roller):
+        seen.update(m=m, d=d, steps=steps, traj=traj, roller=roller)
+        return real(m, d, steps, traj, sensors, values, roller)
+
+    def alone_rows(m, d, steps, traj, sensors, values, roller):
+        return steps.time, traj, sensors
+
+    from vom_mj.crash.sweep.scenarios import full_states, sensors_at
+
+    miss_added, miss_alone = [], []
+    for i in range(4):
+        monkeypatch.setattr(between, "refined", spy)
+        with_rows = cases.run_case(sweep, i)
+        setup = cases._setup_case(sweep, i, "plugin")
+        m, steps = seen["m"], seen["steps"]
+        t = np.arange(0.0, steps.time[-1], 2e-5)
+        dense = full_states(m, seen["traj"][0], t, *adaptive.resample(m, steps, t))
+        truth = cases.summarize(setup, dense, sensors_at(m, seen["d"], dense, seen["roller"]),
+                                moments="none", times=t)
+        monkeypatch.setattr(between, "refined", alone_rows)
+        alone = cases.run_case(sweep, i)
+        assert with_rows["status"] == alone["status"] == "ok"
+        assert with_rows["steps.accepted"] == alone["steps.accepted"]
+        for k in HEAD_REL:  # the added rows can only widen the steps' own extremes
+            assert (with_rows[k] <= alone[k]) if k.endswith("_min") else (with_rows[k] >= alone[k])
+        miss_added.append(math.degrees(max(abs(with_rows[k] - truth[k]) for k in HEAD_REL)))
+        miss_alone.append(math.degrees(max(abs(alone[k] - truth[k]) for k in HEAD_REL)))
+    assert max(miss_alone) > 0.002 and max(miss_added) < min(0.001, 0.2 * max(miss_alone))
 
 
 def test_added_rows_are_the_interpolated_states_with_their_own_sensors():

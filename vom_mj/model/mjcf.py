@@ -70,7 +70,8 @@ def _visual(body, size, rgba, name):
 
 
 def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
-               timestep: float = 1e-4, forces: str = "reference", refs=None) -> mujoco.MjSpec:
+               timestep: float = 1e-4, forces: str = "reference", refs=None,
+               drawn: bool = True) -> mujoco.MjSpec:
     """The occupant as an MjSpec.
 
     root: element (1..n) at the top of the kinematic tree (forcing needs the forced element
@@ -79,6 +80,11 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
     (the Python reference fills in forces and rates); "plugin" configures the engine plugin
     (vom_mj.model.plugin) from the occupant and the elastic references `refs` (physics.References;
     None: the references of the straight reference posture).
+    drawn: with what only a picture uses, the light, the three cameras and the neck drawn as a
+    tendon from N-T to N-H (the default: exported and viewed models). The simulations take
+    drawn=False: MuJoCo computes those at every evaluation (camera and light poses, the
+    tendon's length and Jacobian), 10% of a side crash's evaluation; the bodies, joints, sites
+    and qpos layout are the same either way.
     """
     occ.validate()
     n = occ.n
@@ -100,11 +106,12 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
     spec.visual.global_.offheight = 720
 
     world = spec.worldbody
-    world.add_light(name="key", pos=[1.0, -2.0, 2.0], dir=[-0.4, 0.8, -0.6])
-    world.add_camera(name="side", pos=[0.0, -2.2, -0.1], xyaxes=[1, 0, 0, 0, 0, 1])
-    world.add_camera(name="front", pos=[2.2, 0.0, -0.1], xyaxes=[0, 1, 0, 0, 0, 1])
-    world.add_camera(name="oblique", pos=[1.6, -1.6, 0.5],
-                     xyaxes=[0.7071, 0.7071, 0, -0.15, 0.15, 0.977])
+    if drawn:
+        world.add_light(name="key", pos=[1.0, -2.0, 2.0], dir=[-0.4, 0.8, -0.6])
+        world.add_camera(name="side", pos=[0.0, -2.2, -0.1], xyaxes=[1, 0, 0, 0, 0, 1])
+        world.add_camera(name="front", pos=[2.2, 0.0, -0.1], xyaxes=[0, 1, 0, 0, 0, 1])
+        world.add_camera(name="oblique", pos=[1.6, -1.6, 0.5],
+                         xyaxes=[0.7071, 0.7071, 0, -0.15, 0.15, 0.977])
 
     bodies = {}
     par = parents(n, root)
@@ -158,9 +165,10 @@ def build_spec(occ: Occupant, root: int = 1, root_joint: str = "free",
     _visual(head, [4.25 * IN, 3.0 * IN, 6.0 * IN], [0.85, 0.7, 0.6, 1], "head_geom")
     head.add_site(name="nh_site", pos=_mj(geo.nh), size=[0.012, 0, 0], rgba=[0.2, 0.7, 0.3, 1])
     head.add_site(name="head_com", pos=[0, 0, 0], size=[0.012, 0, 0], rgba=[0.9, 0.3, 0.2, 1])
-    tendon = spec.add_tendon(name="neck", width=0.025, rgba=[0.8, 0.6, 0.5, 1])
-    tendon.wrap_site("nt")
-    tendon.wrap_site("nh_site")
+    if drawn:
+        tendon = spec.add_tendon(name="neck", width=0.025, rgba=[0.8, 0.6, 0.5, 1])
+        tendon.wrap_site("nt")
+        tendon.wrap_site("nh_site")
 
     if forces == "plugin":
         add_plugin(spec, occ, refs if refs is not None else straight_references(occ))

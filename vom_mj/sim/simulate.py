@@ -270,7 +270,7 @@ class Simulation:
         self.path = path
         self._options = {"root": root, "root_joint": root_joint, "timestep": timestep}
         # The reference-path model; on the plugin path only to take the elastic references.
-        self.m = model_stage.build_model(occ, **self._options)
+        self.m = model_stage.build_model(occ, drawn=False, **self._options)
         self.d = mujoco.MjData(self.m)
         self.laws = Laws(self.m, occ)
         self.forcing = forcing
@@ -307,10 +307,12 @@ class Simulation:
         the model carries them); a subclass adds its own (vom_mj.sim.vehicle: the contacts)."""
         return self.laws.install()
 
-    def _spec(self, forces: str, refs: References | None) -> mujoco.MjSpec:
-        """The MjSpec of this simulation's model (vom_mj.model.mjcf.build_spec with its options);
-        a subclass adds to it (vom_mj.sim.vehicle: the vehicle, its belts and contacts)."""
-        return model_stage.build_spec(self.occ, forces=forces, refs=refs, **self._options)
+    def _spec(self, forces: str, refs: References | None, drawn: bool = False) -> mujoco.MjSpec:
+        """The MjSpec of this simulation's model (vom_mj.model.mjcf.build_spec with its options;
+        drawn: with the cameras, light and neck tendon only pictures use, which the simulation
+        leaves out); a subclass adds to it (vom_mj.sim.vehicle: the vehicle, belts, contacts)."""
+        return model_stage.build_spec(self.occ, forces=forces, refs=refs, drawn=drawn,
+                                      **self._options)
 
     def _cover(self, end: float) -> None:
         """Native forcing: make the model's tables reach time `end` (rebuild, state kept)."""
@@ -376,7 +378,8 @@ def kinematic_model(occ: Occupant, root: int = 1, root_joint: str = "free") -> m
     with _KINEMATIC_LOCK:
         m = _KINEMATIC.get(key)
     if m is None:
-        m = model_stage.build_model(occ, root=root, root_joint=root_joint, forces="reference")
+        m = model_stage.build_model(occ, root=root, root_joint=root_joint, forces="reference",
+                                    drawn=False)
         with _KINEMATIC_LOCK:
             if len(_KINEMATIC) > 64:
                 _KINEMATIC.clear()

@@ -208,8 +208,9 @@ class VehicleSimulation(Simulation):
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
 
-    def _spec(self, forces: str, refs) -> mujoco.MjSpec:
-        spec = model_stage.build_spec(self.occ, forces=forces, refs=refs, **self._options)
+    def _spec(self, forces: str, refs, drawn: bool = False) -> mujoco.MjSpec:
+        spec = model_stage.build_spec(self.occ, forces=forces, refs=refs, drawn=drawn,
+                                      **self._options)
         spec.modelname = f"vom_n{self.occ.n}_vehicle"
         vehicle_model.add_vehicle(spec, self.vehicle, self.occ, self._free)
         if self.pairs:
@@ -251,7 +252,7 @@ class VehicleSimulation(Simulation):
         """MJCF of this simulation's tree for drawing (the video): the reference-force form,
         which needs no engine plugin; the same bodies, joints and qpos layout as self.m, the
         interior surfaces and belts included."""
-        spec = self._spec("reference", None)
+        spec = self._spec("reference", None, drawn=True)
         spec.compile()
         return spec.to_xml()
 

@@ -4,7 +4,10 @@ peaks before it is summarised.
 An error-controlled case records its sensors at the accepted steps only, and in quiet phases
 the steps reach 2 ms, so a smooth extreme can fall between two of them: `side` on its own
 tolerance (1e-6) had its head-to-chest pitch minimum 0.012 deg short of an h = 25 us run
-that way, where its head angles themselves agree to 0.0017 deg. So `refined` takes the two
+that way (in one case; where the steps land depends on round-off), where its head angles
+themselves agree to 0.0017 deg; at 1e-5, four side impacts' extremes were 0.0026-0.0045 deg
+short of their own motion between the steps, and 0.0001-0.0002 deg with the rows added here.
+So `refined` takes the two
 step intervals beside the row where each summarised channel (cases.channels) has its largest
 and its smallest value, puts POINTS states inside each by the accepted steps' own cubic
 Hermite interpolant (vom_mj.sim.adaptive.resample: error O(h^4), the steps' own accuracy),

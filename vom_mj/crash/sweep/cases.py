@@ -90,7 +90,7 @@ def channels(setup: CaseSetup, states: np.ndarray, sensors: np.ndarray,
     for k, axis in enumerate(("roll", "pitch", "yaw")):  # alpha, beta, gamma about i, j, k
         out[f"head_omega_{axis}"] = np.abs(omega[:, k])
     out["head_alpha"] = np.linalg.norm(_sensor(m, sensors, "head_alpha"), axis=1)
-    ext = _sensor(m, sensors, "neck_length")[:, 0] - setup.l_eq
+    ext = np.linalg.norm(_sensor(m, sensors, "neck_vector"), axis=1) - setup.l_eq
     out["neck_extension"], out["neck_compression"] = ext, -ext
     rel = _bowman_euler(_sensor(m, sensors, "head_rel_quat"))
     for k, axis in enumerate(("yaw", "pitch", "roll")):

@@ -47,7 +47,7 @@ SENSOR_PREFIX = "sweep_"
 def add_summary_sensors(spec: mujoco.MjSpec) -> None:
     """Sensors the summary reads (computed in C at every step, so rollout records them):
     head angular velocity (head frame) and acceleration (world), head orientation in the
-    chest frame, and the neck length (the `neck` tendon from N-T to N-H)."""
+    chest frame, and the neck vector (N-H from N-T: its norm is the neck length)."""
     s = mujoco.mjtSensor
     o = mujoco.mjtObj
 
@@ -62,7 +62,10 @@ def add_summary_sensors(spec: mujoco.MjSpec) -> None:
     add("head_quat", s.mjSENS_FRAMEQUAT, o.mjOBJ_BODY, "head")
     add("head_rel_quat", s.mjSENS_FRAMEQUAT, o.mjOBJ_BODY, "head", reftype=o.mjOBJ_BODY,
         refname="element1")
-    add("neck_length", s.mjSENS_TENDONPOS, o.mjOBJ_TENDON, "neck")
+    # N-H relative to N-T (chest frame): the neck vector, whose norm is the neck length (no
+    # tendon: the models leave the drawn one out)
+    add("neck_vector", s.mjSENS_FRAMEPOS, o.mjOBJ_SITE, "nh_site", reftype=o.mjOBJ_SITE,
+        refname="nt")
 
 
 def _start(occ, posture, root: int, root_joint: str):
@@ -105,7 +108,7 @@ def setup_from_occupant(occ, posture, duration: float, timestep: float, path: st
     callbacks, laws = None, None
     if path == "reference":
         spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
-                                      forces="reference")
+                                      forces="reference", drawn=False)
         add_summary_sensors(spec)
         m = spec.compile()
         d = mujoco.MjData(m)
@@ -122,7 +125,7 @@ def setup_from_occupant(occ, posture, duration: float, timestep: float, path: st
                          root_joint=root_joint, joints=kinematic_model(occ, root=root,
                                                                       root_joint=root_joint))
         spec = model_stage.build_spec(occ, root=root, root_joint=root_joint, timestep=timestep,
-                                      forces="plugin", refs=refs)
+                                      forces="plugin", refs=refs, drawn=False)
         add_summary_sensors(spec)
         _add_moment_sensors(spec, occ)
         m = spec.compile()
@@ -341,7 +344,7 @@ def _case_spec(occ, refs, path: str, options: dict) -> mujoco.MjSpec:
         base = _SPECS.get(key)
     if base is None:
         base = model_stage.build_spec(occ, forces="plugin" if path == "plugin" else "reference",
-                                      refs=refs, **options)
+                                      refs=refs, drawn=False, **options)
         add_summary_sensors(base)
         if path == "plugin":
             _add_moment_sensors(base, occ)
