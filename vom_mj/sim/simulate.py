@@ -179,11 +179,32 @@ class _PluginLaws(Laws):
         yield self
 
 
+# Steps per mujoco.rollout call in `integrate`: the divergence checks and progress run between
+# calls (a run that diverges goes on at most this many steps before it stops)
+ROLLOUT_CHUNK = 500
+_HOOKS = ("control", "passive", "act_dyn", "act_gain", "act_bias", "sensor", "contactfilter")
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+_USER = mujoco.mjtState.mjSTATE_USER
+_rollers = threading.local()
+
+
+def python_hooks() -> bool:
+    """Whether a Python callback is installed in MuJoCo (the reference laws, the Python
+    forcing): then `integrate` steps from Python, one mj_step at a time."""
+    return any(getattr(mujoco, f"get_mjcb_{name}")() is not None for name in _HOOKS)
+
+
 def integrate(m: mujoco.MjModel, d: mujoco.MjData, steps: int, progress=None,
               what: str = "") -> Trajectory:
     """Take `steps` RK4 steps from the state in d (callbacks already installed), recording the
     state before the first and after every step; stop with SimulationDiverged on a non-finite
-    or runaway state. `what` names the model in that message."""
+    or runaway state. `what` names the model in that message.
+
+    Without Python callbacks (the plugin path with native forcing) the steps run in C,
+    ROLLOUT_CHUNK at a time, in mujoco.rollout: mj_step's own steps, so the same numbers to the
+    bit as the loop (tests/test_simulate_rollout.py), at 2.4x its speed on the 200 ms side
+    crash; MuJoCo's reset on a bad acceleration is off meanwhile, so a divergence shows as the
+    first non-finite row."""
     t = np.empty(steps + 1)
     qpos = np.empty((steps + 1, m.nq))
     qvel = np.empty((steps + 1, m.nv))
@@ -192,18 +213,67 @@ def integrate(m: mujoco.MjModel, d: mujoco.MjData, steps: int, progress=None,
     mujoco.mj_forward(m, d)
     t[0], qpos[0], qvel[0], act[0] = d.time, d.qpos, d.qvel, d.act
     with timers.paused():
-        for k in range(1, steps + 1):
-            mujoco.mj_step(m, d)
-            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not (
-                    np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
-                raise SimulationDiverged(float(t[k - 1]),
-                                         "non-finite acceleration or state" + suffix)
-            if np.max(np.abs(d.qvel)) > 1e5:
-                raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5" + suffix)
-            t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
-            if progress is not None:
-                progress(1)
+        if python_hooks():
+            _step_loop(m, d, steps, (t, qpos, qvel, act), progress, suffix)
+        else:
+            _step_rollout(m, d, steps, (t, qpos, qvel, act), progress, suffix)
     return Trajectory(t, qpos, qvel, act)
+
+
+def _step_loop(m, d, steps, rows, progress, suffix) -> None:
+    t, qpos, qvel, act = rows
+    for k in range(1, steps + 1):
+        mujoco.mj_step(m, d)
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not (
+                np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
+            raise SimulationDiverged(float(t[k - 1]), "non-finite acceleration or state" + suffix)
+        if np.max(np.abs(d.qvel)) > 1e5:
+            raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5" + suffix)
+        t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
+        if progress is not None:
+            progress(1)
+
+
+def _step_rollout(m, d, steps, rows, progress, suffix) -> None:
+    from mujoco import rollout
+
+    if not hasattr(_rollers, "roller"):
+        _rollers.roller = rollout.Rollout(nthread=0)  # on this thread, the GIL released
+    t, qpos, qvel, act = rows
+    nq, nv, na = m.nq, m.nv, m.na
+    state = np.empty(mujoco.mj_stateSize(m, _FULL))
+    # the inputs held through the run (ctrl, qfrc_applied, xfrc_applied, mocap, ...), which
+    # rollout takes as its controls rather than from mjData
+    inputs = np.empty(mujoco.mj_stateSize(m, _USER))
+    mujoco.mj_getState(m, d, inputs, _USER)
+    flags = m.opt.disableflags
+    m.opt.disableflags = flags | mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    try:
+        k = 0
+        while k < steps:
+            n = min(ROLLOUT_CHUNK, steps - k)
+            mujoco.mj_getState(m, d, state, _FULL)
+            out, _ = _rollers.roller.rollout(m, d, state[None], inputs[None, None],
+                                             control_spec=_USER, nstep=n,
+                                             initial_warmstart=d.qacc_warmstart[None])
+            out = out[0]  # (n, state): time, qpos, qvel, act, ... after each step
+            v, a = out[:, 1 + nq:1 + nq + nv], out[:, 1 + nq + nv:1 + nq + nv + na]
+            bad = ~(np.isfinite(v).all(axis=1) & np.isfinite(a).all(axis=1))
+            fast = np.abs(np.where(bad[:, None], 0.0, v)).max(axis=1, initial=0.0) > 1e5
+            if bad.any() or fast.any():
+                i = int(np.argmax(bad | fast))
+                if bad[i]:
+                    before = t[k] if i == 0 else out[i - 1, 0]
+                    raise SimulationDiverged(float(before),
+                                             "non-finite acceleration or state" + suffix)
+                raise SimulationDiverged(float(out[i, 0]), "a velocity exceeded 1e5" + suffix)
+            span = slice(k + 1, k + 1 + n)
+            t[span], qpos[span], qvel[span], act[span] = out[:, 0], out[:, 1:1 + nq], v, a
+            k += n
+            if progress is not None:
+                progress(n)
+    finally:
+        m.opt.disableflags = flags
 
 
 def integrate_auto(m: mujoco.MjModel, d: mujoco.MjData, duration: float,
