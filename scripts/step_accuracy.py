@@ -115,8 +115,9 @@ def main() -> int:
     ap.add_argument("--norm", default=adaptive.NORMS[adaptive.DEFAULT_NORM],
                     choices=adaptive.NORMS)
     ap.add_argument("--method", default=adaptive.DEFAULT_METHOD, choices=adaptive.METHODS)
-    ap.add_argument("--spacing", type=float, default=adaptive.FORCING_SPACING,
-                    help="knot spacing (s) of the auto runs' sampled forcing")
+    ap.add_argument("--spacing", type=float, default=None,
+                    help="knot spacing (s) of the auto runs' sampled forcing, every kind "
+                         "(default: adaptive.knot_spacing, by kind)")
     ap.add_argument("--pi", action="store_true", help="PI step control (default: the error "
                     "ratio alone, which rejected as few steps here)")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
@@ -124,13 +125,17 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--markdown", action="store_true", help="print a markdown table")
     args = ap.parse_args()
-    adaptive.FORCING_SPACING = args.spacing
+    if args.spacing is not None:
+        adaptive.FORCING_SPACING = adaptive.ANALYTIC_SPACING = args.spacing
     EXTRA_SETS[:] = args.sets
     names = args.only or scenario_lib.builtin_names()
     skipped = []
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; MuJoCo "
           f"{mujoco.__version__}; pair {args.method}, error norm {args.norm}, forcing knots every "
-          f"{args.spacing * 1e6:g} us; run times: medians of {args.repeats}")
+          + (f"{args.spacing * 1e6:g} us" if args.spacing is not None else
+             f"{adaptive.ANALYTIC_SPACING * 1e6:g} us (analytic), "
+             f"{adaptive.FORCING_SPACING * 1e6:g} us (other)")
+          + f"; run times: medians of {args.repeats}")
     for tol in args.tolerance:
         rows = [measure(name, tol, max(args.repeats, 1), args.norm, args.method,
                         args.pi) for name in names]

@@ -360,3 +360,31 @@ def test_auto_peaks_come_from_every_accepted_step():
         assert p["min"] == min(float(np.min(cols[key])), float(np.min(scols[key])))
         beyond += p["max"] > float(np.max(cols[key])) or p["min"] < float(np.min(cols[key]))
     assert beyond > 0
+
+
+def test_knots_by_kind_of_prescription():
+    # analytic functions take ANALYTIC_SPACING, measured motion and tabulated pulses the finer
+    # FORCING_SPACING (their qacc is rough at the scale of the steps)
+    from vom_mj.crash import scenario as scenario_lib
+    from vom_mj.sim.forcing import Forcing
+    from vom_mj.sim.prescription import Constant, Function
+    from vom_mj.sim.pulse import acceleration_table, half_sine
+
+    smooth = Function(np.sin, np.cos, lambda t: -np.sin(t))
+    assert adaptive.FORCING_SPACING < adaptive.ANALYTIC_SPACING
+    assert adaptive.knot_spacing(smooth) == adaptive.ANALYTIC_SPACING
+    assert adaptive.knot_spacing(half_sine(10.0, 0.08)) == adaptive.ANALYTIC_SPACING
+    assert adaptive.knot_spacing(acceleration_table([0, 0.05, 0.1], [0, -200, 0])) == \
+        adaptive.FORCING_SPACING
+    nbdl = scenario_lib.prepare(scenario_lib.load("nbdl-12g", ["comparison=false",
+                                                               "video=false"]), simulation=False)
+    assert all(adaptive.knot_spacing(p) == adaptive.FORCING_SPACING
+               for p in nbdl.forcing.prescriptions.values())
+    f = Forcing({"pitch": smooth, "z": Function(np.sin, np.cos, lambda t: -np.sin(t),
+                                                measured=True), "yaw": Constant(0.1)}, element=1)
+    tables = dict(zip(f.names, f.native_tables(0.01, 1e-4, adaptive.knot_spacing)))
+    (tp, qp, *_), (tz, *_), (ty, qy, *_) = (tables[k] for k in ("pitch", "z", "yaw"))
+    np.testing.assert_allclose(np.diff(tp), adaptive.ANALYTIC_SPACING, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(tz), adaptive.FORCING_SPACING, rtol=1e-9)
+    assert tp[-1] >= 0.01 and tz[-1] >= 0.01 and ty.size == 1 and qy[0] == 0.1
+    np.testing.assert_array_equal(qp, np.sin(tp))

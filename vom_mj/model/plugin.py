@@ -322,7 +322,7 @@ def forcing_config(tables, offsets, tolerance: float | None = None,
 
 def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | None = None,
                 model: mujoco.MjModel | None = None, sensors: bool = False,
-                spacing: float | None = None) -> list[str]:
+                spacing=None) -> list[str]:
     """Make a spec's forced motion native: one vom.forcing instance and one actuator per forced
     coordinate (`forcing_<name>`: joint transmission on the forced joint, gear 1, no state,
     no limits), whose force is the generalized force giving the prescribed acceleration at every
@@ -339,10 +339,11 @@ def add_forcing(spec: mujoco.MjSpec, forcing, horizon: float, timestep: float | 
     warns once per mjData when it is not (vom_mj.sim.simulate raises ForcingError).
     sensors: also an actuator-force sensor `forcing_<name>` per coordinate, so rollout records
     the forcing loads (N, N m: Forcing.force_history's Q_<name>) in its sensor data.
-    spacing: the knot spacing (s) of sampled analytic prescriptions; default h/2, the stage
-    times of fixed RK4 steps. Variable steps (vom_mj.sim.adaptive) meet the knots nowhere in
-    particular, so they take a finer grid (adaptive.FORCING_SPACING), over which the linear
-    interpolation stays within check_prescription's tolerance."""
+    spacing: the knot spacing (s) of sampled analytic prescriptions, or a function of the
+    prescription giving it; default h/2, the stage times of fixed RK4 steps. Variable steps
+    (vom_mj.sim.adaptive) meet the knots nowhere in particular, so they take a finer grid
+    (adaptive.knot_spacing), over which the linear interpolation stays within
+    check_prescription's tolerance."""
     load()
     h = float(timestep if timestep is not None else spec.option.timestep)
     dofs = forcing.dofs(model if model is not None else spec.compile())

@@ -164,22 +164,31 @@ class Forcing:
         return tuple(np.column_stack([c[k] for c in cols]) for k in range(3))
 
     def native_tables(self, horizon: float, timestep: float,
-                      spacing: float | None = None) -> list[tuple[np.ndarray, ...]]:
+                      spacing=None) -> list[tuple[np.ndarray, ...]]:
         """What the C forcing carries (vom.forcing; vom_mj.model.plugin.add_forcing): per forced
         coordinate, in the order of `names`, a table (t, q, qdot, qacc) in SI covering
         [0, horizon] s. A Constant is one row (constant for all t); a Table keeps its own
         knots (the C code interpolates as Table.__call__ does); any other prescription (Function,
         SplineTable) is sampled at t = k h/2, k = 0..K with K h/2 >= horizon: the stage times
         of RK4 steps of h from t = 0, so the C forcing equals it at every stage to round-off;
-        spacing: sampled every `spacing` s instead (variable steps, sim.adaptive.FORCING_SPACING).
-        ForcingError if a table does not cover [0, horizon]."""
-        h = float(timestep) if spacing is None else 2.0 * float(spacing)
-        if not (math.isfinite(h) and h > 0):
-            raise ForcingError(f"{self.where}: timestep = {timestep!r}: allowed range is > 0 s")
+        spacing: sampled every `spacing` s instead (variable steps), or every spacing(p) s for
+        prescription p (sim.adaptive.knot_spacing: by kind). ForcingError if a table does not
+        cover [0, horizon]."""
         if not (math.isfinite(horizon) and horizon >= 0):
             raise ForcingError(f"{self.where}: horizon = {horizon!r}: allowed range is >= 0 s")
-        count = max(1, math.ceil(2.0 * horizon / h - 1e-6))
-        grid = np.arange(count + 1) * (h / 2)
+        grids: dict[float, np.ndarray] = {}
+
+        def grid(p) -> np.ndarray:  # one grid per spacing, shared (the surrogates' memo)
+            step = float(timestep) if spacing is None else 2.0 * float(
+                spacing(p) if callable(spacing) else spacing)
+            if not (math.isfinite(step) and step > 0):
+                raise ForcingError(f"{self.where}: timestep = {timestep!r}: allowed range is "
+                                   "> 0 s")
+            if step not in grids:
+                grids[step] = np.arange(max(1, math.ceil(2.0 * horizon / step - 1e-6)) + 1) * (
+                    step / 2)
+            return grids[step]
+
         out = []
         for p in self.prescriptions.values():
             if isinstance(p, Constant):
@@ -188,7 +197,8 @@ class Forcing:
                 p._check_range(np.array([0.0, float(horizon)]), p.where)
                 out.append((p.t, p.q, p.qdot, p.qacc))
             else:
-                out.append((grid, *(np.asarray(c, dtype=float) for c in p.sample(grid))))
+                g = grid(p)
+                out.append((g, *(np.asarray(c, dtype=float) for c in p.sample(g))))
         return out
 
     def describe(self) -> dict[str, str]:

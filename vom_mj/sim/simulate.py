@@ -315,8 +315,8 @@ class Simulation:
     tolerance: None (default) steps of `timestep`; a number: error-controlled steps
     (integrate_auto; timestep is then the first step tried and the step of the comparison
     and reports' grids), needing path "plugin" and native forcing (the stepper runs in C with
-    no Python callback); a native forcing's analytic prescriptions are then tabulated at
-    adaptive.FORCING_SPACING.
+    no Python callback); a native forcing's prescriptions are then tabulated at
+    adaptive.knot_spacing.
     """
 
     def __init__(self, occ: Occupant, posture: state_stage.Posture | None = None,
@@ -361,7 +361,7 @@ class Simulation:
             from ..model.plugin import add_forcing, forcing_outputs
 
             add_forcing(spec, self.forcing, self._horizon, model=self.m,
-                        spacing=None if self.tolerance is None else adaptive.FORCING_SPACING)
+                        spacing=None if self.tolerance is None else adaptive.knot_spacing)
         m = spec.compile()
         if self.forcing_native:
             self.forcing_outputs = forcing_outputs(m)

@@ -125,7 +125,7 @@ NUMERIC = {"time": "forcing_time", "q": "forcing_q", "qdot": "forcing_qdot",
 
 
 def forcing_tables(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
-                   spacing: float | None = None) -> tuple[dict[str, str], dict[str, np.ndarray]]:
+                   spacing=None) -> tuple[dict[str, str], dict[str, np.ndarray]]:
     """vom.forcing's config for `steps` + 1 steps of h and its tables: (config, tables by
     numeric element name). The tables are model.plugin.add_forcing's (its default sampling:
     analytic prescriptions at the stage times k h/2), except that a table whose q, qdot and
@@ -133,7 +133,8 @@ def forcing_tables(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
     a constant column is v_0 + 0.0 at every time, which is the row (side impacts hold five of
     their six forced coordinates: the tables shrink sixfold). The config names them as
     "numeric:<name>" (plugins/forcing/arrays.c); its knots give each coordinate's rows.
-    spacing: knots every `spacing` s instead (error-controlled steps, add_forcing's)."""
+    spacing: knots every `spacing` s instead, or spacing(p) s for prescription p
+    (error-controlled steps: adaptive.knot_spacing, as add_forcing takes it)."""
     from ...model.plugin import forcing_config as config
 
     dofs = forcing.dofs(joints)
@@ -240,7 +241,7 @@ def _template(key: bytes, build) -> tuple[Template, bool]:
 
 def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin", *,
                       timestep: float, root: int, root_joint: str,
-                      joints: mujoco.MjModel, spacing: float | None = None) -> CaseSetup:
+                      joints: mujoco.MjModel, spacing=None) -> CaseSetup:
     """scenarios.setup_forced on the plugin path (forcing None or native), from this thread's
     template of the case's structure: the same model and state, with no compile."""
     from ...model.plugin import add_forcing, config

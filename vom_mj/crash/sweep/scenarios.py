@@ -258,7 +258,7 @@ class LibraryScenario:
             if path != "plugin":
                 raise ValueError(f"timestep = \"auto\": error-controlled steps run in C, on the "
                                  f"plugin path only (path = {path!r})")
-            auto = {"spacing": adaptive.FORCING_SPACING}
+            auto = {"spacing": adaptive.knot_spacing}
         setup = (build or setup_forced)(occ, refs, qpos, qvel, prep.forcing, steps, path,
                                         timestep=scn.timestep,
                                         joints=kinematic_model(occ, **options), **options, **auto)
@@ -281,12 +281,13 @@ def setup_from_simulation(sim, forcing, steps: int, path: str = "plugin") -> Cas
 
 def setup_forced(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin", *,
                  timestep: float, root: int, root_joint: str,
-                 joints: mujoco.MjModel, spacing: float | None = None) -> CaseSetup:
+                 joints: mujoco.MjModel, spacing=None) -> CaseSetup:
     """A forced case: the occupant's model with the summary sensors (and, on the plugin path,
     its laws with the elastic references `refs` and the forcing `forcing` in C, tabulated for
     the nstep + 1 steps rollout takes) at the state qpos, qvel (t = 0, on the prescription).
     joints: a compiled model with the same joints (the forced dofs are looked up in it).
-    spacing: the native tables' knot spacing (s; model.plugin.add_forcing), default h/2."""
+    spacing: the native tables' knot spacing (s, or a function of the prescription: as
+    model.plugin.add_forcing takes it), default h/2."""
     from ...laws.reference import Laws
     from ...occupant.geometry import muscle_elements
 
