@@ -363,25 +363,29 @@ def test_auto_peaks_come_from_every_accepted_step():
 
 
 def test_knots_by_kind_of_prescription():
-    # analytic functions take ANALYTIC_SPACING, measured motion and tabulated pulses the finer
-    # FORCING_SPACING (their qacc is rough at the scale of the steps)
-    from vom_mj.crash import scenario as scenario_lib
+    # functions marked smooth take ANALYTIC_SPACING; measured motion, the vehicle pulses and any
+    # unmarked function the finer FORCING_SPACING (their qacc has corners at the steps' scale)
     from vom_mj.sim.forcing import Forcing
     from vom_mj.sim.prescription import Constant, Function
     from vom_mj.sim.pulse import acceleration_table, half_sine
 
-    smooth = Function(np.sin, np.cos, lambda t: -np.sin(t))
+    def sine(**kw):
+        return Function(np.sin, np.cos, lambda t: -np.sin(t), **kw)
+
     assert adaptive.FORCING_SPACING < adaptive.ANALYTIC_SPACING
-    assert adaptive.knot_spacing(smooth) == adaptive.ANALYTIC_SPACING
-    assert adaptive.knot_spacing(half_sine(10.0, 0.08)) == adaptive.ANALYTIC_SPACING
-    assert adaptive.knot_spacing(acceleration_table([0, 0.05, 0.1], [0, -200, 0])) == \
-        adaptive.FORCING_SPACING
-    nbdl = scenario_lib.prepare(scenario_lib.load("nbdl-12g", ["comparison=false",
+    assert adaptive.knot_spacing(sine(smooth=True)) == adaptive.ANALYTIC_SPACING
+    for rough in (sine(), half_sine(10.0, 0.08),
+                  acceleration_table([0, 0.05, 0.1], [0, -200, 0])):
+        assert adaptive.knot_spacing(rough) == adaptive.FORCING_SPACING
+    lib = {name: scenario_lib.prepare(scenario_lib.load(name, ["comparison=false",
                                                                "video=false"]), simulation=False)
-    assert all(adaptive.knot_spacing(p) == adaptive.FORCING_SPACING
-               for p in nbdl.forcing.prescriptions.values())
-    f = Forcing({"pitch": smooth, "z": Function(np.sin, np.cos, lambda t: -np.sin(t),
-                                                measured=True), "yaw": Constant(0.1)}, element=1)
+           for name in ("nbdl-12g", "side", "frontal", "oblique-chest")}
+    kinds = {name: {adaptive.knot_spacing(p) for p in prep.forcing.prescriptions.values()
+                    if isinstance(p, Function)} for name, prep in lib.items()}
+    assert kinds == {"nbdl-12g": {adaptive.FORCING_SPACING}, "side": {adaptive.ANALYTIC_SPACING},
+                     "frontal": {adaptive.ANALYTIC_SPACING},
+                     "oblique-chest": {adaptive.ANALYTIC_SPACING}}
+    f = Forcing({"pitch": sine(smooth=True), "z": sine(), "yaw": Constant(0.1)}, element=1)
     tables = dict(zip(f.names, f.native_tables(0.01, 1e-4, adaptive.knot_spacing)))
     (tp, qp, *_), (tz, *_), (ty, qy, *_) = (tables[k] for k in ("pitch", "z", "yaw"))
     np.testing.assert_allclose(np.diff(tp), adaptive.ANALYTIC_SPACING, rtol=1e-9)

@@ -48,18 +48,18 @@ MAX_STEPS = 10_000_000  # accepted steps a run may record (as the scenarios' MAX
 # Knot spacing (s) at which vom_mj.model.plugin.add_forcing samples prescriptions for variable
 # steps (`knot_spacing`): the C forcing interpolates qacc linearly between knots, which steps
 # that fall between knots see.
-# FORCING_SPACING, for measured motion (smoothing splines of sled data) and any prescription
-# other than an analytic function: measured with scripts/step_accuracy.py --spacing on
+# FORCING_SPACING, for measured motion (smoothing splines of sled data), the vehicle pulses
+# (corners: sled-30mph's head angles 0.0088 deg off h = 6.25 us at 10 us knots, 0.013 at 25 us)
+# and any prescription not marked smooth: measured with scripts/step_accuracy.py --spacing on
 # nbdl-12g (the roughest prescription) at the default tolerance: 25 us took 6,200 steps (the
 # estimate fought the interpolation), 10 us 2,000, 5 us 1,700 at twice the table size;
 # check_prescription's deviation 7e-12, 1e-13, 9e-15 (the stepper puts forced coordinates back
 # on the prescription after each step; without that it drifted to 2.6e-5 at 25 us).
-# ANALYTIC_SPACING, for analytic functions (sim.prescription.Function not marked measured: the
-# library's pulses, oscillator responses and rolls, smooth between their breakpoints): every
-# non-measured
-# library scenario's head angles within 0.0030 deg of h = 25 us at 25 us knots (0.0042 at
-# 10 us: frontal; at 50 us frontal reached 0.0080), with the same steps, and the tables 2.5x
-# smaller (their sampling was 40% of a side sweep case's set-up)
+# ANALYTIC_SPACING, for functions marked smooth (sim.prescription.Function(smooth=True): the
+# library's side, frontal and oblique excitations, oscillator responses and rolls): each of
+# those scenarios' head angles within 0.0030 deg of h = 25 us at 25 us knots (0.0042 at 10 us:
+# frontal; at 50 us frontal reached 0.0080), with the same steps, and the tables 2.5x smaller
+# (their sampling was 40% of a side sweep case's set-up)
 FORCING_SPACING = 1e-5
 ANALYTIC_SPACING = 2.5e-5
 
@@ -68,7 +68,7 @@ def knot_spacing(prescription) -> float:
     """The knot spacing (s) of a sampled prescription for variable steps (see above)."""
     from .prescription import Function
 
-    smooth = isinstance(prescription, Function) and not prescription.measured
+    smooth = isinstance(prescription, Function) and prescription.smooth
     return ANALYTIC_SPACING if smooth else FORCING_SPACING
 
 # The error ratio over the components: largest, or root mean square (the default: at equal

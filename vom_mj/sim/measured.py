@@ -316,7 +316,7 @@ class RigidMotion:
             def part(k, name=name):
                 return lambda t: (self.evaluate(t)[name][k] if np.ndim(t)
                                   else float(self.evaluate(t)[name][k][0]))
-            out[name] = Function(part(0), part(1), part(2), f"{name}: {text}", measured=True)
+            out[name] = Function(part(0), part(1), part(2), f"{name}: {text}")
         return out
 
 

@@ -107,18 +107,19 @@ def _call_vectorized(f: Callable, t: np.ndarray) -> np.ndarray:
 
 
 class Function(Prescription):
-    """Analytic prescription: callables q(t), qdot(t), qacc(t) (SI; t in s). measured: the
-    callables follow measured motion (a fit to sled data, not smooth at every scale): variable
-    steps tabulate it more finely (sim.adaptive.knot_spacing)."""
+    """Analytic prescription: callables q(t), qdot(t), qacc(t) (SI; t in s). smooth: the
+    callables are smooth on the scale of the steps (no kinks or breaks in qacc within tens of
+    us), which lets variable steps tabulate them more coarsely (sim.adaptive.knot_spacing);
+    the default False suits measured motion and pulses with corners."""
 
     def __init__(self, q: Callable, qdot: Callable, qacc: Callable, description: str = "",
-                 measured: bool = False):
+                 smooth: bool = False):
         for key, f in (("q", q), ("qdot", qdot), ("qacc", qacc)):
             if not callable(f):
                 raise ForcingError(f"Function.{key}: a callable of t is required, got {f!r}")
         self.q, self.qdot, self.qacc = q, qdot, qacc
         self.description = description or "analytic function"
-        self.measured = bool(measured)
+        self.smooth = bool(smooth)
 
     def sample(self, times):
         t = np.asarray(times, dtype=float)

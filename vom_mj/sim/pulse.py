@@ -62,10 +62,9 @@ def half_sine(dv: float, duration: float, start: float = 0.0) -> Function:
                                    f"from {start:.6g} s")
 
 
-def _from_ppoly(acc: PPoly, description: str, measured: bool = False) -> Function:
+def _from_ppoly(acc: PPoly, description: str) -> Function:
     """q, qdot, qacc from a piecewise-polynomial acceleration (zero outside its breakpoints
-    before, constant velocity after), integrated exactly from rest at its first breakpoint.
-    measured: a tabulated pulse (its knots may be a recording's samples: Function.measured)."""
+    before, constant velocity after), integrated exactly from rest at its first breakpoint."""
     vel = acc.antiderivative(1)
     pos = acc.antiderivative(2)
     t0, t1 = float(acc.x[0]), float(acc.x[-1])
@@ -86,7 +85,7 @@ def _from_ppoly(acc: PPoly, description: str, measured: bool = False) -> Functio
         t = np.asarray(t, dtype=float)
         return np.where(t > t1, x1 + v1 * (t - t1), np.where(t < t0, 0.0, pos(clip(t))))
 
-    return Function(q, qdot, qacc, description, measured=measured)
+    return Function(q, qdot, qacc, description)
 
 
 def _linear(t: np.ndarray, a: np.ndarray) -> PPoly:
@@ -134,4 +133,4 @@ def acceleration_table(t, a, where: str = "pulse") -> Function:
     if t[0] < 0:
         raise ForcingError(f"{where}.t[0] = {t[0]:.6g} s: a pulse starts at t >= 0 (the vehicle "
                            "is at rest at t = 0)")
-    return _from_ppoly(_linear(t, a), f"tabulated pulse of {t.size} knots", measured=True)
+    return _from_ppoly(_linear(t, a), f"tabulated pulse of {t.size} knots")

@@ -164,7 +164,7 @@ def excite_pitch_rebound(scn, table: dict, posture) -> Drive:
                                                 + (sig * sig - wd * wd) * np.sin(wd * t))
 
     pitch = Function(q, qd, qa, f"torso pitch rebound: {math.degrees(rate0):.4g} deg/s at t = 0, "
-                     f"peak at {t_peak * 1e3:.4g} ms, zeta = {zeta:.3g}")
+                     f"peak at {t_peak * 1e3:.4g} ms, zeta = {zeta:.3g}", smooth=True)
     # Comparison torso: mass centre `arm` above the fixed hip, pitching with theta(t).
     chest = np.asarray(posture.position, dtype=float)
     x0, z0 = chest[0], chest[2]
@@ -257,11 +257,11 @@ def excite_lateral_pulse(scn, table: dict, posture) -> Drive:
 
     coords = {
         "x": x0,
-        "y": Function(part(0), part(1), part(2)),
-        "z": Function(part(3), part(4), part(5)),
+        "y": Function(part(0), part(1), part(2), smooth=True),
+        "z": Function(part(3), part(4), part(5), smooth=True),
         "yaw": 0.0,
         "pitch": 0.0,
-        "roll": Function(part(6), part(7), part(8), "torso roll"),
+        "roll": Function(part(6), part(7), part(8), "torso roll", smooth=True),
     }
     text = (f"lateral haversine pulse, delta-v {dv:.4g} m/s over {T * 1e3:.4g} ms (peak "
             f"{2 * dv / T / 9.80665:.3g} g); torso roll to {math.degrees(peak):.4g} deg at "
@@ -303,7 +303,7 @@ def excite_car_yaw(scn, table: dict, posture) -> Drive:
     horizon = scn.duration + 0.05
     yq, yqd, yqa = _segments(lambda t, y, yd: w * w * (psi_c(t) - y)
                              + 2 * zeta * w * (rate_c(t) - yd), [t_r, t_max], horizon)
-    yaw = Function(yq, yqd, yqa, "torso yaw (car yaw through a belt lag)")
+    yaw = Function(yq, yqd, yqa, "torso yaw (car yaw through a belt lag)", smooth=True)
     if not 1 <= element <= scn.occupant.n:
         raise ScenarioError(f"{where}.element = {element}: allowed range is 1..{scn.occupant.n}")
     centre = _centre(scn.occupant, posture, element)  # held where the posture puts it
