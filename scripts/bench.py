@@ -341,7 +341,7 @@ def print_split(t: dict[str, float], repeats: int) -> None:
           f"{t['default_rejected']} steps, {t['both'] / t['auto_default']:.2f}x the speed of the fixed "
           f"rollout")
     print(f"   Python: Simulation.run auto {t['python_auto'] * ms:.1f} ms ({(t['python_auto'] - t['auto']) * ms:.1f} "
-          f"ms outside C), Simulation.run fixed (mj_step from Python, vom run's path) "
+          f"ms outside C), Simulation.run fixed (mujoco.rollout in chunks, vom run's path) "
           f"{t['python_fixed'] * ms:.1f} ms ({t['python_fixed'] / t['both']:.1f}x the rollout)")
 
 

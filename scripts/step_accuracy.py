@@ -10,7 +10,7 @@ Head angles: the head's inertial yaw, pitch and roll in Bowman's conventions (SP
 vom_mj.laws.kinematics.euler_from_matrix of the head's Bowman matrix), degrees, made
 continuous (record.body_euler); the auto run is resampled onto the reference's times
 (sim.adaptive.resample, cubic Hermite), the fixed run compared at its own times. Run times
-are Simulation.run medians (the stepper in C for auto; mj_step from Python for fixed, as
+are Simulation.run medians (the stepper in C for auto; mujoco.rollout in chunks for fixed, as
 `vom run` takes them), one thread. Every auto run is checked with check_prescription.
 Not a test: a measurement (the README's "timestep = auto" table comes from it).
 """

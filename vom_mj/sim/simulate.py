@@ -202,7 +202,7 @@ def integrate(m: mujoco.MjModel, d: mujoco.MjData, steps: int, progress=None,
 
     Without Python callbacks (the plugin path with native forcing) the steps run in C,
     ROLLOUT_CHUNK at a time, in mujoco.rollout: mj_step's own steps, so the same numbers to the
-    bit as the loop (tests/test_simulate_rollout.py), at 2.4x its speed on the 200 ms side
+    bit as the loop (tests/test_simulate_rollout.py), at 2.2-2.6x its speed on the 200 ms side
     crash; MuJoCo's reset on a bad acceleration is off meanwhile, so a divergence shows as the
     first non-finite row."""
     t = np.empty(steps + 1)
