@@ -16,9 +16,10 @@ from click.testing import CliRunner
 from vom_mj.cli import main
 from vom_mj.crash import sweep as sw
 from vom_mj.crash.sweep import scenarios as sw_scenarios
-from vom_mj.crash.sweep.cases import _RUN_FLAGS, _rollout_here
+from vom_mj.crash.sweep.cases import _RUN_FLAGS
 from vom_mj.model import registration
 from vom_mj.sim import timers
+from vom_mj.sim.simulate import thread_rollout
 
 # The plugin path where its library is built, else the Python reference (one case per rollout
 # call). (Importing vom_mj.model.plugin always succeeds: the library is loaded when first used.)
@@ -478,7 +479,7 @@ def test_library_case_setup_is_the_simulations():
         for setup in (light, full):
             m = setup.model
             d = setup.data if setup.data is not None else mujoco.MjData(m)
-            runs.append(_rollout_here().rollout(m, d, setup.state[None], nstep=steps + 1))
+            runs.append(thread_rollout().rollout(m, d, setup.state[None], nstep=steps + 1))
         np.testing.assert_array_equal(runs[0][0], runs[1][0])
         np.testing.assert_array_equal(runs[0][1], runs[1][1])
         assert np.ptp(runs[0][0][0, :, 2]) > 0.05  # root_y: the chest is driven sideways
@@ -515,14 +516,14 @@ def test_engine_timers_off_changes_no_number_and_is_undone():
     setup = sw.scenario_object("free").setup(s.settings(0), path=PATH)
     m = setup.model
     m.opt.disableflags |= _RUN_FLAGS
-    runs = [_rollout_here().rollout(m, mujoco.MjData(m), setup.state[None], nstep=50)]
+    runs = [thread_rollout().rollout(m, mujoco.MjData(m), setup.state[None], nstep=50)]
     with timers.paused():
         assert not ptr.value
         with timers.paused():
             assert not ptr.value
         assert not ptr.value
         d = mujoco.MjData(m)
-        runs.append(_rollout_here().rollout(m, d, setup.state[None], nstep=50))
+        runs.append(thread_rollout().rollout(m, d, setup.state[None], nstep=50))
         assert d.timer[mujoco.mjtTimer.mjTIMER_STEP].duration == 0.0
     assert ptr.value == before
     np.testing.assert_array_equal(runs[0][0], runs[1][0])

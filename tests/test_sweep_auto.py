@@ -20,6 +20,7 @@ from vom_mj.crash import sweep as sw
 from vom_mj.crash.sweep import between, cases
 from vom_mj.crash.sweep.scenarios import FULL, scenario_object
 from vom_mj.sim import adaptive
+from vom_mj.sim.simulate import thread_rollout
 
 FREE_200 = "examples/sweeps/free-200.toml"
 HEAD_REL = [f"head_rel_{a}_{e}" for a in ("yaw", "pitch", "roll") for e in ("min", "max")]
@@ -150,7 +151,7 @@ def test_added_rows_are_the_interpolated_states_with_their_own_sensors():
     spans = between.intervals(values, steps.time.size)
     assert spans == sorted(set(spans)) and all(b == a + 1 for a, b in spans)
     times, rows, sensed = between.refined(m, mujoco.MjData(m), steps, traj, steps.sensordata,
-                                          values, cases._rollout_here())
+                                          values, thread_rollout())
     assert times.size == steps.time.size + between.POINTS * len(spans)
     assert np.all(np.diff(times) > 0) and np.isin(steps.time, times).all()
     np.testing.assert_array_equal(rows[:, 0], times)

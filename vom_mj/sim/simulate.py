@@ -188,6 +188,17 @@ _USER = mujoco.mjtState.mjSTATE_USER
 _rollers = threading.local()
 
 
+def thread_rollout():
+    """This thread's mujoco.rollout.Rollout, made once per thread: it runs on the calling
+    thread and releases the GIL, so a Python thread pool runs rollouts side by side (the fixed
+    steps here, a sweep's cases, the sensors at added rows)."""
+    from mujoco import rollout
+
+    if not hasattr(_rollers, "roller"):
+        _rollers.roller = rollout.Rollout(nthread=0)
+    return _rollers.roller
+
+
 def python_hooks() -> bool:
     """Whether a Python callback is installed in MuJoCo (the reference laws, the Python
     forcing): then `integrate` steps from Python, one mj_step at a time."""
@@ -227,7 +238,7 @@ def _step_loop(m, d, steps, rows, progress, suffix) -> None:
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not (
                 np.all(np.isfinite(d.qvel)) and np.all(np.isfinite(d.act))):
             raise SimulationDiverged(float(t[k - 1]), "non-finite acceleration or state" + suffix)
-        if np.max(np.abs(d.qvel)) > 1e5:
+        if np.max(np.abs(d.qvel)) > adaptive.VMAX:
             raise SimulationDiverged(float(d.time), "a velocity exceeded 1e5" + suffix)
         t[k], qpos[k], qvel[k], act[k] = d.time, d.qpos, d.qvel, d.act
         if progress is not None:
@@ -235,10 +246,7 @@ def _step_loop(m, d, steps, rows, progress, suffix) -> None:
 
 
 def _step_rollout(m, d, steps, rows, progress, suffix) -> None:
-    from mujoco import rollout
-
-    if not hasattr(_rollers, "roller"):
-        _rollers.roller = rollout.Rollout(nthread=0)  # on this thread, the GIL released
+    roller = thread_rollout()
     t, qpos, qvel, act = rows
     nq, nv, na = m.nq, m.nv, m.na
     state = np.empty(mujoco.mj_stateSize(m, _FULL))
@@ -253,13 +261,12 @@ def _step_rollout(m, d, steps, rows, progress, suffix) -> None:
         while k < steps:
             n = min(ROLLOUT_CHUNK, steps - k)
             mujoco.mj_getState(m, d, state, _FULL)
-            out, _ = _rollers.roller.rollout(m, d, state[None], inputs[None, None],
-                                             control_spec=_USER, nstep=n,
-                                             initial_warmstart=d.qacc_warmstart[None])
+            out, _ = roller.rollout(m, d, state[None], inputs[None, None], control_spec=_USER,
+                                    nstep=n, initial_warmstart=d.qacc_warmstart[None])
             out = out[0]  # (n, state): time, qpos, qvel, act, ... after each step
             v, a = out[:, 1 + nq:1 + nq + nv], out[:, 1 + nq + nv:1 + nq + nv + na]
             bad = ~(np.isfinite(v).all(axis=1) & np.isfinite(a).all(axis=1))
-            fast = np.abs(np.where(bad[:, None], 0.0, v)).max(axis=1, initial=0.0) > 1e5
+            fast = np.abs(np.where(bad[:, None], 0.0, v)).max(axis=1, initial=0.0) > adaptive.VMAX
             if bad.any() or fast.any():
                 i = int(np.argmax(bad | fast))
                 if bad[i]:

@@ -11,7 +11,8 @@ import threading
 import mujoco
 import numpy as np
 
-from ...sim import constraints
+from ...sim import adaptive, constraints
+from ...sim.simulate import thread_rollout
 from . import between, compiled
 from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, full_states, scenario_object
 from .spec import Sweep
@@ -21,7 +22,7 @@ class CaseFailed(RuntimeError):
     pass
 
 
-MAX_SPEED = 1e5  # same runaway bound as simulate.Simulation.run
+MAX_SPEED = adaptive.VMAX  # the runaway bound of simulate.Simulation.run and the stepper
 
 
 def _check_trajectory(m: mujoco.MjModel, states: np.ndarray) -> None:
@@ -204,16 +205,6 @@ _HOOKS = threading.Lock()
 _RUN_FLAGS = mujoco.mjtDisableBit.mjDSBL_AUTORESET | constraints.SKIP
 
 
-def _rollout_here():
-    """This thread's rollout object: it runs on the calling thread and releases the GIL, so
-    a Python thread pool runs cases in parallel while other threads build theirs."""
-    from mujoco import rollout
-
-    if not hasattr(_local, "rollout"):
-        _local.rollout = rollout.Rollout(nthread=0)
-    return _local.rollout
-
-
 def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
     """Build, run and summarise case `index`; its row (status failed with the reason when a
     setting is bad or the run diverges). The trajectory is dropped on return.
@@ -238,7 +229,7 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
             (setup.callbacks() if setup.callbacks is not None else contextlib.nullcontext()):
         # One step more than asked: the sensors of step k are those of time k h, so nstep + 1
         # steps give sensors at every time 0..nstep h.
-        states, sensors = _rollout_here().rollout(m, d, setup.state[None],
+        states, sensors = thread_rollout().rollout(m, d, setup.state[None],
                                                   nstep=setup.nstep + 1)
     traj = np.vstack([setup.state[None], states[0, :setup.nstep]])
     try:
@@ -257,8 +248,6 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
     side by side), the sensors recorded at every accepted step, and the summary's peaks taken
     over those steps and the rows between them that between.refined adds where the extremes
     are."""
-    from ...sim import adaptive
-
     m = setup.model
     mujoco.mj_setState(m, d, setup.state, FULL)
     try:
@@ -275,7 +264,7 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
         # rows between the accepted steps where the extremes are (between.py), then the peaks
         times, traj, sensors = between.refined(
             m, d, steps, traj, steps.sensordata,
-            channels(setup, traj, steps.sensordata, sweep.moments), _rollout_here())
+            channels(setup, traj, steps.sensordata, sweep.moments), thread_rollout())
         out = summarize(setup, traj, sensors, moments=sweep.moments, times=times)
     except CaseFailed as exc:
         return _row_failed_here(sweep, index, str(exc))

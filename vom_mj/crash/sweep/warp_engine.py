@@ -36,6 +36,7 @@ import click
 import mujoco
 import numpy as np
 
+from ...sim.simulate import thread_rollout
 from . import cases
 from .scenarios import FULL, full_states, sensors_at, tabulated
 from .spec import Sweep
@@ -173,7 +174,7 @@ def _row(sweep: Sweep, index: int, qpos: np.ndarray, qvel: np.ndarray, act: np.n
         cases._check_trajectory(m, states)
         if setup.forcing is not None:
             cases._check_forced(setup.forcing, m, states, tol=prescription_tol)
-        sensors = sensors_at(m, d, states, cases._rollout_here())
+        sensors = sensors_at(m, d, states, thread_rollout())
         out = cases.summarize(setup, states, sensors, moments=sweep.moments)
     except cases.CaseFailed as exc:
         return cases._row_failed(sweep, index, str(exc))
