@@ -174,20 +174,25 @@ class Forcing:
         spacing: sampled every `spacing` s instead (variable steps), or every spacing(p) s for
         prescription p (sim.adaptive.knot_spacing: by kind). ForcingError if a table does not
         cover [0, horizon]."""
+        def step_of(p) -> float:  # twice the knot spacing (the grid holds the half steps)
+            h = float(timestep) if spacing is None else 2.0 * float(
+                spacing(p) if callable(spacing) else spacing)
+            if not (math.isfinite(h) and h > 0):
+                raise ForcingError(f"{self.where}: timestep = {timestep!r}: allowed range is "
+                                   "> 0 s")
+            return h
+
+        if not callable(spacing):
+            step_of(None)  # one spacing for all: refused before anything, as for any table
         if not (math.isfinite(horizon) and horizon >= 0):
             raise ForcingError(f"{self.where}: horizon = {horizon!r}: allowed range is >= 0 s")
         grids: dict[float, np.ndarray] = {}
 
         def grid(p) -> np.ndarray:  # one grid per spacing, shared (the surrogates' memo)
-            step = float(timestep) if spacing is None else 2.0 * float(
-                spacing(p) if callable(spacing) else spacing)
-            if not (math.isfinite(step) and step > 0):
-                raise ForcingError(f"{self.where}: timestep = {timestep!r}: allowed range is "
-                                   "> 0 s")
-            if step not in grids:
-                grids[step] = np.arange(max(1, math.ceil(2.0 * horizon / step - 1e-6)) + 1) * (
-                    step / 2)
-            return grids[step]
+            h = step_of(p)
+            if h not in grids:
+                grids[h] = np.arange(max(1, math.ceil(2.0 * horizon / h - 1e-6)) + 1) * (h / 2)
+            return grids[h]
 
         out = []
         for p in self.prescriptions.values():
