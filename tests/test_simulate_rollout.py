@@ -13,6 +13,7 @@ from vom_mj.sim import simulate
 from vom_mj.sim.simulate import SimulationDiverged
 
 BASE = ["comparison=false", "video=false"]
+HOOKS = simulate.python_hooks  # the real check; _runs puts it back or fakes a Python callback
 
 
 def _side(duration: float = 0.03):
@@ -20,7 +21,7 @@ def _side(duration: float = 0.03):
 
 
 def _runs(monkeypatch, loop: bool, make=_side, parts=(0.03, 0.0105)):
-    monkeypatch.setattr(simulate, "python_hooks", (lambda: True) if loop else simulate.python_hooks)
+    monkeypatch.setattr(simulate, "python_hooks", (lambda: True) if loop else HOOKS)
     sim = make()
     seen = []
     trajs = [sim.run(p, progress=seen.append) for p in parts]
@@ -28,10 +29,8 @@ def _runs(monkeypatch, loop: bool, make=_side, parts=(0.03, 0.0105)):
 
 
 def test_rollout_steps_are_the_step_loops_to_the_bit(monkeypatch):
-    real = simulate.python_hooks
-    assert not real()                           # the plugin path installs no Python callback
+    assert not HOOKS()                          # the plugin path installs no Python callback
     sim_r, rolled, seen_r = _runs(monkeypatch, loop=False)
-    monkeypatch.setattr(simulate, "python_hooks", real)
     sim_l, looped, seen_l = _runs(monkeypatch, loop=True)
     assert sim_r.forcing_native and sim_r.path == "plugin"
     for a, b in zip(rolled, looped):
@@ -91,11 +90,8 @@ def test_applied_forces_are_held_through_the_chunks(monkeypatch):
         return sim
 
     monkeypatch.setattr(simulate, "ROLLOUT_CHUNK", 40)
-    real = simulate.python_hooks
     _, (rolled,), _ = _runs(monkeypatch, loop=False, make=loaded, parts=(0.02,))
-    monkeypatch.setattr(simulate, "python_hooks", real)
     _, (looped,), _ = _runs(monkeypatch, loop=True, make=loaded, parts=(0.02,))
-    monkeypatch.setattr(simulate, "python_hooks", real)
     _, (free,), _ = _runs(monkeypatch, loop=False, parts=(0.02,))
     np.testing.assert_array_equal(rolled.qpos, looped.qpos)
     assert np.abs(rolled.qpos - free.qpos).max() > 1e-4

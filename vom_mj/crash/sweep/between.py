@@ -7,13 +7,12 @@ tolerance (1e-6) had its head-to-chest pitch minimum 0.012 deg short of an h = 2
 that way (in one case; where the steps land depends on round-off), where its head angles
 themselves agree to 0.0017 deg; at 1e-5, four side impacts' extremes were 0.0026-0.0045 deg
 short of their own motion between the steps, and 0.0001-0.0002 deg with the rows added here.
-So `refined` takes the two
-step intervals beside the row where each summarised channel (cases.channels) has its largest
-and its smallest value, puts POINTS states inside each by the accepted steps' own cubic
-Hermite interpolant (vom_mj.sim.adaptive.resample: error O(h^4), the steps' own accuracy),
-evaluates the model's sensors there and merges those rows with the steps'. The summary then
-reduces over both, so its extremes and their times come from a grid POINTS + 1 times finer
-where they are (tests/test_sweep_auto.py). An extreme at a row whose neighbours are not its
+So `refined` takes the two step intervals beside the row where each summarised channel
+(cases.channels) has its largest and its smallest value, puts POINTS states inside each by
+the accepted steps' own cubic Hermite interpolant (vom_mj.sim.adaptive.resample: error
+O(h^4), the steps' own accuracy), evaluates the model's sensors there and merges those rows
+with the steps'. The summary then reduces over both, so its extremes and their times come
+from a grid POINTS + 1 times finer where they are (tests/test_sweep_auto.py). An extreme at a row whose neighbours are not its
 rivals (a second local extreme within the same value, far away) is not refined: only the
 largest and smallest row of each channel are.
 
