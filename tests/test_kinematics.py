@@ -118,6 +118,21 @@ def test_euler_round_trip():
         assert np.allclose(kin.euler_from_matrix(kin.matrix_from_euler(*e)), e, atol=1e-12)
 
 
+def test_euler_from_matrices_is_euler_from_matrix_of_each():
+    # a stack (4, 5, 3, 3) of A matrices, some near the pitch singularity and off orthogonal by
+    # round-off, as a run's rows give them: the same numbers as one call per matrix
+    angles = np.column_stack([RNG.uniform(-3.1, 3.1, 20), RNG.uniform(-1.5707, 1.5707, 20),
+                              RNG.uniform(-3.1, 3.1, 20)])
+    mats = np.array([kin.matrix_from_euler(*e) for e in angles])
+    mats = (mats + 1e-12 * RNG.standard_normal(mats.shape)).reshape(4, 5, 3, 3)
+    got = kin.euler_from_matrices(mats)
+    assert got.shape == (4, 5, 3)
+    each = np.array([[kin.euler_from_matrix(a) for a in row] for row in mats])
+    assert np.array_equal(got, each)
+    np.testing.assert_allclose(got.reshape(-1, 3), angles, atol=1e-10)
+    assert kin.euler_from_matrices(mats[0, 0]).shape == (3,)
+
+
 def test_relative_euler_round_trip():
     for _ in range(20):
         a_ref = rand_axes()

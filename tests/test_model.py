@@ -94,3 +94,34 @@ def test_bad_root(occ):
         model.build_spec(occ, root=4)
     with pytest.raises(ValueError, match="root_joint"):
         model.build_spec(occ, root_joint="hinge")
+
+
+@pytest.mark.parametrize("root,root_joint", [(1, "free"), (2, "bowman")])
+def test_energy_and_momentum_against_body_jacobians(occ, root, root_joint):
+    """results.energy_and_momentum (from cvel, vectorised over the bodies) against each body's
+    own Jacobian at its origin (mj_jacBody), on a moving posture, re-rooted."""
+    sim = simulate.Simulation(occ, _posture(occ, 2), root=root, root_joint=root_joint)
+    sim.run(0.01)
+    m, d = sim.m, sim.d
+    mujoco.mj_forward(m, d)
+    got = results.energy_and_momentum(sim)
+    lay = sim.laws.layout
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    p_tot, h_tot, p_abs, h_abs, gravity = np.zeros(3), np.zeros(3), 0.0, 0.0, 0.0
+    for b in lay.elements + [lay.head]:
+        mujoco.mj_jacBody(m, d, jp, jr, b)
+        rot = d.xmat[b].reshape(3, 3)
+        p = m.body_mass[b] * (jp @ d.qvel)
+        h = np.cross(d.xpos[b], p) + rot @ np.diag(m.body_inertia[b]) @ rot.T @ (jr @ d.qvel)
+        p_tot, h_tot = p_tot + p, h_tot + h
+        p_abs, h_abs = p_abs + np.linalg.norm(p), h_abs + np.linalg.norm(h)
+        gravity -= m.body_mass[b] * float(m.opt.gravity @ d.xpos[b])
+    assert np.linalg.norm(p_tot) > 1.0 and np.linalg.norm(h_tot) > 0.1   # it moves
+    np.testing.assert_allclose(got["P"], kin.C @ p_tot, rtol=0, atol=1e-12 * p_abs)
+    np.testing.assert_allclose(got["H"], kin.C @ h_tot, rtol=0, atol=1e-12 * h_abs)
+    assert got["P_abs"] == pytest.approx(p_abs, rel=1e-13)
+    assert got["H_abs"] == pytest.approx(h_abs, rel=1e-13)
+    assert got["gravity"] == pytest.approx(gravity, rel=1e-13)
+    mv = np.zeros(m.nv)
+    mujoco.mj_mulM(m, d, mv, d.qvel)
+    assert got["kinetic"] == pytest.approx(0.5 * d.qvel @ mv, rel=1e-14)

@@ -160,6 +160,15 @@ def euler_from_matrix(a: np.ndarray) -> np.ndarray:
     return Rotation.from_matrix(np.asarray(a).T).as_euler("ZYX")
 
 
+def euler_from_matrices(a: np.ndarray) -> np.ndarray:
+    """euler_from_matrix of every A matrix in a stack (..., 3, 3): (..., 3) rad, the same
+    numbers in one scipy call (a run's report converts ~15,000 matrices, and scipy's per-call
+    cost, ~0.15 ms, was a third of it)."""
+    a = np.asarray(a, dtype=float)
+    flat = np.swapaxes(a, -1, -2).reshape(-1, 3, 3)
+    return Rotation.from_matrix(flat).as_euler("ZYX").reshape(a.shape[:-2] + (3,))
+
+
 def matrix_from_euler(psi: float, theta: float, phi: float) -> np.ndarray:
     """A_b (SPEC §2) from Bowman yaw, pitch, roll (rad): SPEC §2's closed form, neutral_matrix
     (scipy's Rotation.from_euler, which tests/test_kinematics.py holds it to, costs ~0.08 ms a

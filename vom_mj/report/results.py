@@ -16,42 +16,32 @@ from ..sim.simulate import Simulation, Trajectory
 
 def energy_and_momentum(sim: Simulation) -> dict[str, object]:
     """Kinetic and gravity energy (J), linear and angular momentum (Bowman axes, about the
-    origin) of the state in sim.d, with per-body magnitudes for the eps denominators."""
+    origin) of the state in sim.d, with per-body magnitudes for the eps denominators. Needs the
+    state's positions and velocities computed (mj_forward: xpos, xmat, cvel, subtree_com)."""
     m, d = sim.m, sim.d
     lay = sim.laws.layout
     mv = np.zeros(m.nv)
     mujoco.mj_mulM(m, d, mv, d.qvel)
     kinetic = 0.5 * float(d.qvel @ mv)
-    g = np.asarray(m.opt.gravity)
-    jp = np.zeros((3, m.nv))
-    jr = np.zeros((3, m.nv))
-    p_tot = np.zeros(3)
-    h_tot = np.zeros(3)
-    p_abs = 0.0
-    h_abs = 0.0
-    gravity = 0.0
-    for b in lay.elements + [lay.head]:
-        mujoco.mj_jacBody(m, d, jp, jr, b)
-        mass = m.body_mass[b]
-        v = jp @ d.qvel
-        w = jr @ d.qvel
-        r = d.xpos[b]
-        rot = d.xmat[b].reshape(3, 3)
-        inertia = rot @ np.diag(m.body_inertia[b]) @ rot.T
-        p = mass * v
-        h = np.cross(r, p) + inertia @ w
-        p_tot += p
-        h_tot += h
-        p_abs += float(np.linalg.norm(p))
-        h_abs += float(np.linalg.norm(h))
-        gravity -= mass * float(g @ r)  # V = -m g.r, any gravity direction
+    bodies = np.array(lay.elements + [lay.head])
+    mass = m.body_mass[bodies]
+    r = d.xpos[bodies]
+    # cvel is each body's (angular, linear) velocity at its tree's centre of mass (mj_comVel);
+    # the body origin's velocity is v_c + w x (r - c), as mj_objectVelocity moves it
+    w = d.cvel[bodies, :3]
+    v = d.cvel[bodies, 3:] + np.cross(w, r - d.subtree_com[m.body_rootid[bodies]])
+    rot = d.xmat[bodies].reshape(-1, 3, 3)
+    spin = np.einsum("bij,bj->bi", rot, m.body_inertia[bodies]
+                     * np.einsum("bji,bj->bi", rot, w))   # R diag(I) R^T w
+    p = mass[:, None] * v
+    h = np.cross(r, p) + spin
     return {
         "kinetic": kinetic,
-        "gravity": gravity,
-        "P": kin.C @ p_tot,
-        "H": kin.C @ h_tot,
-        "P_abs": p_abs,
-        "H_abs": h_abs,
+        "gravity": -float(mass @ (r @ np.asarray(m.opt.gravity))),  # V = -m g.r, any direction
+        "P": kin.C @ p.sum(axis=0),
+        "H": kin.C @ h.sum(axis=0),
+        "P_abs": float(np.linalg.norm(p, axis=1).sum()),
+        "H_abs": float(np.linalg.norm(h, axis=1).sum()),
     }
 
 
@@ -81,10 +71,8 @@ def histories(sim: Simulation, traj: Trajectory, every: int = 1) -> dict[str, np
                 sim.set_state(traj.qpos[k], traj.qvel[k], traj.act[k], traj.time[k])
                 mujoco.mj_forward(m, d)
                 ev = sim.laws.evaluate(d)
-                mats = [kin.bowman_matrix(d.xmat[b]) for b in bodies]
                 put("time", traj.time[k])
-                put("euler", [kin.euler_from_matrix(a) for a in mats])
-                put("relative", [kin.relative_euler(mats[0], a) for a in mats])
+                put("mats", [kin.bowman_matrix(d.xmat[b]) for b in bodies])
                 put("position", [kin.C @ d.xpos[b] for b in bodies])
                 s, _ = lay.neck(d)
                 put("neck", s)
@@ -105,6 +93,11 @@ def histories(sim: Simulation, traj: Trajectory, every: int = 1) -> dict[str, np
     finally:
         sim.set_state(*saved)
     res = {key: np.asarray(value) for key, value in out.items()}
+    # Euler angles of every row at once (kinematics.euler_from_matrices): inertial, and w.r.t.
+    # element 1 (kinematics.relative_euler: A_b A_1^T)
+    mats = res.pop("mats")
+    res["euler"] = kin.euler_from_matrices(mats)
+    res["relative"] = kin.euler_from_matrices(mats @ np.swapaxes(mats[:, :1], -1, -2))
     # Neck force: every law on the neck length (Kelvin + muscle), along l; and in e_1.
     res["neck.F"] = sum(res[key] for key in res if key.startswith("length.M_"))
     res["neck.F_e1"] = res["neck.F"][:, None] * res["neck"] / np.linalg.norm(res["neck"], axis=1)[:, None]

@@ -359,8 +359,7 @@ def histories(sim: ComparisonSimulation, traj, every: int = 1) -> dict[str, np.n
             w = kin.bowman_axes(d.xmat[lay.head]) @ (jr @ d.qvel)
             vals = {
                 "time": traj.time[k],
-                "torso_euler": kin.euler_from_matrix(a_t),
-                "head_euler": kin.euler_from_matrix(a_h),
+                "mats": (a_t, a_h),
                 "relative": ev.angles,
                 "relative_dot": ev.rates,
                 "torso_position": kin.C @ d.xpos[lay.torso],
@@ -376,4 +375,8 @@ def histories(sim: ComparisonSimulation, traj, every: int = 1) -> dict[str, np.n
                 out.setdefault(key, []).append(value)
     finally:
         sim.set_state(*saved)
-    return {key: np.asarray(v) for key, v in out.items()}
+    res = {key: np.asarray(v) for key, v in out.items()}
+    # every row's angles in one call (kinematics.euler_from_matrices: the same numbers)
+    res["torso_euler"], res["head_euler"] = np.moveaxis(
+        kin.euler_from_matrices(res.pop("mats")), 1, 0)
+    return res
