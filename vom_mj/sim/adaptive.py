@@ -318,6 +318,27 @@ def _hermite(s, h, y0, d0, y1, d1):
             + (-2 * s3 + 3 * s2) * y1 + (s3 - s2) * h * d1)
 
 
+def _coordinates(m: mujoco.MjModel) -> tuple[np.ndarray, ...]:
+    """(qpos, dof) addresses of the coordinates resample interpolates with their rate (hinges,
+    slides, free joints' positions) and the (qpos, dof) starts of the quaternions (ball and
+    free joints: 4 qpos, 3 dofs each)."""
+    free, ball = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)
+    lin_q, lin_v, quat_q, quat_v = [], [], [], []
+    for j in range(m.njnt):
+        kind, qa, va = int(m.jnt_type[j]), int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+        if kind == free:
+            lin_q += range(qa, qa + 3)
+            lin_v += range(va, va + 3)
+            qa, va = qa + 3, va + 3
+        if kind in (free, ball):
+            quat_q.append(qa)
+            quat_v.append(va)
+        else:
+            lin_q.append(qa)
+            lin_v.append(va)
+    return tuple(np.array(a, dtype=int) for a in (lin_q, lin_v, quat_q, quat_v))
+
+
 def resample(m: mujoco.MjModel, steps: Steps, times) -> tuple[np.ndarray, ...]:
     """(qpos, qvel, act) of accepted steps at `times` (s, inside [time[0], time[-1]]): cubic
     Hermite per interval from the values and the derivatives at its ends (qpos with qvel,
@@ -346,23 +367,20 @@ def resample(m: mujoco.MjModel, steps: Steps, times) -> tuple[np.ndarray, ...]:
             act[:, adr:adr + num] = np.clip(act[:, adr:adr + num], lo, hi)
     qpos = np.empty((x.size, m.nq))
     q0, q1 = steps.qpos[i], steps.qpos[i + 1]
-    free, ball = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)
-    for j in range(m.njnt):
-        kind, qa_, va = int(m.jnt_type[j]), int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
-        if kind == free:  # position: world-frame velocity, then the quaternion
-            sl = slice(qa_, qa_ + 3)
-            qpos[:, sl] = _hermite(s, h, q0[:, sl], qv[i, va:va + 3], q1[:, sl],
-                                   qv[i + 1, va:va + 3])
-            qa_, va = qa_ + 3, va + 3
-        if kind in (free, ball):
-            a0, a1 = q0[:, qa_:qa_ + 4], q1[:, qa_:qa_ + 4]
-            a0 = a0 / np.linalg.norm(a0, axis=1)[:, None]
-            conj = a0 * np.array([1.0, -1.0, -1.0, -1.0])
-            theta1 = _quat_log(_quat_mul(conj, a1 / np.linalg.norm(a1, axis=1)[:, None]))
-            w0, w1 = qv[i, va:va + 3], qv[i + 1, va:va + 3]
-            theta = _hermite(s, h, np.zeros_like(theta1), w0, theta1, _jr_inv(theta1, w1))
-            qpos[:, qa_:qa_ + 4] = _quat_mul(a0, _quat_exp(theta))
-        else:
-            qpos[:, qa_] = _hermite(s, h, q0[:, qa_:qa_ + 1], qv[i, va:va + 1],
-                                    q1[:, qa_:qa_ + 1], qv[i + 1, va:va + 1])[:, 0]
+    # every joint of a kind at once (the same numbers as joint by joint: element-wise)
+    lin_q, lin_v, quat_q, quat_v = _coordinates(m)
+    if lin_q.size:       # hinges, slides and free joints' positions: Hermite with qvel
+        qpos[:, lin_q] = _hermite(s, h, q0[:, lin_q], qv[i][:, lin_v], q1[:, lin_q],
+                                  qv[i + 1][:, lin_v])
+    if quat_q.size:      # ball and free joints' quaternions: q0 exp(theta(t))
+        cols, dofs = quat_q[:, None] + np.arange(4), quat_v[:, None] + np.arange(3)
+        a0, a1 = q0[:, cols], q1[:, cols]                    # (k, joints, 4)
+        a0 = a0 / np.linalg.norm(a0, axis=-1)[..., None]
+        conj = a0 * np.array([1.0, -1.0, -1.0, -1.0])
+        theta1 = _quat_log(_quat_mul(conj, a1 / np.linalg.norm(a1, axis=-1)[..., None]))
+        w0, w1 = qv[i][:, dofs], qv[i + 1][:, dofs]           # (k, joints, 3)
+        flat = (theta1.shape[0], 3 * theta1.shape[1])     # _hermite takes (k, columns)
+        theta = _hermite(s, h, np.zeros(flat), w0.reshape(flat), theta1.reshape(flat),
+                         _jr_inv(theta1, w1).reshape(flat)).reshape(theta1.shape)
+        qpos[:, cols] = _quat_mul(a0, _quat_exp(theta))
     return qpos, qvel, act
