@@ -151,6 +151,38 @@ def test_pulse_response_matches_the_integrated_equation(w, zeta, dv, T):
     assert np.abs(closed[0](t)).max() > 1e-3 * dv                # a real response
 
 
+def test_grid_extreme_is_the_whole_grid_search():
+    """responses.grid_extreme finds the same sample of largest |f| as evaluating f on the whole
+    grid: the pulse responses of every damping regime and horizon, and functions whose extreme
+    is at an end of the grid; where lobes tie, the extreme of one of them."""
+    from vom_mj.crash.scenario.responses import grid_extreme
+
+    def whole(f, horizon, points=20001):
+        grid = np.linspace(0.0, horizon, points)
+        u = f(grid)
+        k = int(np.argmax(np.abs(u)))
+        return float(grid[k]), float(u[k])
+
+    rng = np.random.default_rng(7)
+    cases = []
+    for _ in range(40):
+        w, zeta = rng.uniform(5.0, 40.0), rng.choice([rng.uniform(0.02, 0.99), 1.0,
+                                                      rng.uniform(1.01, 3.0)])
+        dv, T = rng.uniform(2.0, 15.0), rng.uniform(0.02, 0.15)
+        horizon = max(0.2, T + 12.0 / (zeta * w)) + 0.05
+        cases.append((S._pulse_response(w, zeta, dv, T)[3], horizon))
+    cases += [
+        (lambda t: t, 1.0),                                   # at the last sample
+        (lambda t: 1.0 - t, 1.0),                             # at the first
+        (lambda t: np.cos(3 * np.pi * t) * np.exp(-t), 2.0),  # two lobes of each sign
+    ]
+    for f, horizon in cases:
+        assert grid_extreme(f, horizon) == whole(f, horizon)
+    # 25 lobes equal to 1e-9: any of them is the extreme, to the fine grid's sampling error
+    tie = (lambda t: np.sin(40 * t) * (1 + 1e-9 * t))
+    assert abs(grid_extreme(tie, 1.0)[1]) == pytest.approx(abs(whole(tie, 1.0)[1]), abs=1e-6)
+
+
 def test_unit_texts_convert_as_pint_converts_them():
     """units.convert reads '<number> <unit>' as the number times pint's factor for the unit:
     the same double as pint's own conversion, which multiplies the magnitude by that factor."""

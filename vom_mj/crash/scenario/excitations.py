@@ -28,7 +28,7 @@ from ...sim import prescription
 from ...sim import state as state_stage
 from ...sim.prescription import Function
 from .drive import Drive
-from .responses import _haversine, _pulse_response, _remember_last, _segments, car_yaw
+from .responses import _haversine, _pulse_response, _remember_last, _segments, car_yaw, grid_extreme
 from .values import (
     MIN_FEATURE_STEPS,
     ScenarioError,
@@ -232,11 +232,8 @@ def excite_lateral_pulse(scn, table: dict, posture) -> Drive:
     acc, vel, pos = _haversine(dv, T)
     horizon = max(scn.duration, T + 12.0 / (zeta * w)) + 0.05
     uq, uqd, uqa, u_grid = _pulse_response(w, zeta, dv, T)
-    grid = np.linspace(0.0, horizon, 20001)
-    u = u_grid(grid)
-    unit_peak = u[np.argmax(np.abs(u))]
+    t_peak, unit_peak = grid_extreme(u_grid, horizon)   # the roll extreme of the unit pulse
     gain = peak / unit_peak if unit_peak != 0 else 0.0
-    t_peak = float(grid[np.argmax(np.abs(u))])
 
     x0, y0, z0 = (float(v) for v in posture.position)
 

@@ -144,6 +144,27 @@ def _pulse_response(w: float, zeta: float, dv: float, T: float):
             displacement)
 
 
+def grid_extreme(f, horizon: float, points: int = 20001, every: int = 10) -> tuple[float, float]:
+    """(t, f(t)) at the sample of largest |f| on np.linspace(0, horizon, points): the same
+    sample as evaluating f on the whole grid, from every `every`-th sample and the fine samples
+    beside the coarse grid's three largest local maxima of |f| (f: an array function of t).
+    Within one lobe of |f| (unimodal) the fine maximum lies within `every` samples of the best
+    coarse one, so this differs from the whole grid only where lobes tie within the coarse
+    sampling's error (it then gives one of them) or a spike is narrower than `every` samples;
+    it evaluates ~12x fewer samples (a side sweep sets up one a case)."""
+    grid = np.linspace(0.0, horizon, points)
+    coarse = np.abs(f(grid[::every]))
+    inner = np.flatnonzero((coarse[1:-1] >= coarse[:-2]) & (coarse[1:-1] >= coarse[2:])) + 1
+    ends = [k for k in (0, coarse.size - 1) if coarse.size]
+    candidates = np.concatenate([inner, ends]).astype(int)
+    best = candidates[np.argsort(-coarse[candidates], kind="stable")[:3]]
+    windows = np.unique(np.concatenate(
+        [np.arange(max(0, k * every - every), min(points, k * every + every + 1)) for k in best]))
+    values = f(grid[windows])
+    k = int(windows[np.argmax(np.abs(values))])
+    return float(grid[k]), float(values[np.argmax(np.abs(values))])
+
+
 def _haversine(dv: float, T: float):
     """Vehicle y acceleration (dv/T)(1 - cos 2 pi t/T) on [0, T], its velocity change and
     displacement (from 0), as callables (arrays ok)."""
