@@ -78,19 +78,27 @@ def _head_acceleration_g(sim, traj) -> np.ndarray:
 
 # ---------------------------------------------------------------------------------------------
 
-def test_rotation_and_derivatives_match_bowman_euler():
+def test_rotated_offset_and_derivatives_match_bowman_euler():
+    """measured._rotated: R d, (R d)', (R d)'' for R the element's Bowman rotation (the
+    transpose of kinematics.matrix_from_euler) with yaw, pitch, roll moving at constant
+    acceleration, against R d itself and its central differences, for several states."""
     rng = np.random.default_rng(1)
-    e, r, a = rng.normal(size=(3, 3))
+    for _ in range(5):
+        e, r, a = rng.normal(size=(3, 3)) * [[1.5], [8.0], [200.0]]
+        d = rng.normal(size=3) * 0.1
 
-    def mat(t):
-        return kin.matrix_from_euler(*(e + r * t + 0.5 * a * t * t)).T
+        def moved(t):
+            return kin.matrix_from_euler(*(e + r * t + 0.5 * a * t * t)).T @ d
 
-    rot, drot, ddrot = measured._rotations(*([np.array([v[2 - k]]) for k in range(3)]
-                                             for v in (e, r, a)))
-    h = 1e-4
-    assert np.allclose(rot[0], mat(0.0), atol=1e-14)
-    assert np.allclose(drot[0], (mat(h) - mat(-h)) / (2 * h), atol=1e-7)
-    assert np.allclose(ddrot[0], (mat(h) - 2 * mat(0.0) + mat(-h)) / h ** 2, atol=1e-5)
+        p, v, acc = measured._rotated(*([np.array([x[2 - k]]) for k in range(3)]
+                                        for x in (e, r, a)), d)
+        np.testing.assert_allclose(p[:, 0], moved(0.0), rtol=0, atol=1e-15)
+        h = 1e-6   # central differences: truncation and round-off ~1e-10 of |v| here
+        fd = (moved(h) - moved(-h)) / (2 * h)
+        assert np.abs(v[:, 0] - fd).max() <= 1e-8 * np.abs(v).max()
+        h = 3e-5   # second differences: truncation ~1e-7 of |a| here (falls as h^2)
+        fd = (moved(h) - 2 * moved(0.0) + moved(-h)) / h ** 2
+        assert np.abs(acc[:, 0] - fd).max() <= 1e-6 * np.abs(acc).max()
 
 
 def test_axis_conventions():
