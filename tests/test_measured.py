@@ -87,7 +87,7 @@ def test_rotated_offset_and_derivatives_match_bowman_euler():
         e, r, a = rng.normal(size=(3, 3)) * [[1.5], [8.0], [200.0]]
         d = rng.normal(size=3) * 0.1
 
-        def moved(t):
+        def moved(t, e=e, r=r, a=a, d=d):
             return kin.matrix_from_euler(*(e + r * t + 0.5 * a * t * t)).T @ d
 
         p, v, acc = measured._rotated(*([np.array([x[2 - k]]) for k in range(3)]
