@@ -4,6 +4,7 @@ refusal of bad measured files."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import mujoco
@@ -12,6 +13,7 @@ import pytest
 
 from vom_mj.crash import scenario as sc
 from vom_mj.laws import kinematics as kin
+from vom_mj.occupant.geometry import muscle_elements
 from vom_mj.sim import equilibrium, initial, measured
 from vom_mj.sim import forcing as forcing_stage
 from vom_mj.sim.simulate import check_prescription
@@ -181,6 +183,89 @@ def test_rest_refused_where_it_cannot_hold(tmp_path):
         sc.prepare(scn, simulation=False)
     with pytest.raises(sc.ScenarioError, match="rest = 1"):
         sc.prepare(sc.load("side", ["initial.rest=1"]), simulation=False)
+
+
+def _same_rest(a, b) -> bool:
+    import pickle
+
+    return pickle.dumps((a.posture, a.references, a.notes)) == \
+        pickle.dumps((b.posture, b.references, b.notes))
+
+
+def test_rest_solutions_are_kept_by_their_inputs(monkeypatch):
+    """rest keeps its solutions by their inputs without the Maxwell muscles: solved afresh,
+    other muscle levels (active or not) give the same solution to the bit, so a kept one
+    serves them; a changed elastic law or posture is solved again; a kept solution is handed
+    out as a copy."""
+    import dataclasses
+
+    from vom_mj.sim import state
+
+    occ = sc.load("nbdl-12g").occupant
+    posture = state.Posture.upright(occ)
+    posture.euler[0, 1] = -0.2
+    variants = []
+    for level in (0.0, 3.0, 30.0):
+        o = copy.deepcopy(occ)
+        o.nt.muscle_bending = dataclasses.replace(o.nt.muscle_bending, level=level)
+        o.nh.muscle_bending = dataclasses.replace(o.nh.muscle_bending, level=level / 2)
+        o.neck.muscle = dataclasses.replace(o.neck.muscle, level=level * 10)
+        variants.append(o)
+    assert len(muscle_elements(variants[2])) > len(muscle_elements(variants[0])) == 0
+    solved = []
+    for o in variants:                      # each solved afresh
+        monkeypatch.setattr(equilibrium, "_SOLVED", type(equilibrium._SOLVED)())
+        solved.append(equilibrium.rest(o, posture))
+    assert all(_same_rest(solved[0], r) for r in solved[1:])
+    calls = []
+    real = equilibrium._solve
+    monkeypatch.setattr(equilibrium, "_solve", lambda *a: calls.append(a) or real(*a))
+    monkeypatch.setattr(equilibrium, "_SOLVED", type(equilibrium._SOLVED)())
+    first = equilibrium.rest(variants[0], posture)
+    first.references.euler[:] = 99.0        # the caller's copy
+    again = equilibrium.rest(variants[2], posture)
+    assert len(calls) == 1 and _same_rest(again, solved[0])
+    stiffer = copy.deepcopy(occ)
+    stiffer.nt.elastic_bending_k = [2 * k for k in stiffer.nt.elastic_bending_k]
+    other = equilibrium.rest(stiffer, posture)
+    moved = copy.deepcopy(posture)
+    moved.euler[0, 1] = -0.25
+    equilibrium.rest(occ, moved)
+    assert len(calls) == 3 and not _same_rest(other, solved[0])
+
+
+def test_measured_motions_are_kept_by_their_inputs(tmp_path, monkeypatch):
+    """measured_motion hands out the motion it built for the same inputs (a copy of its
+    notes), and builds anew when the file's bytes or an input change; a motion's remembered
+    samplings (two grids, one short array) give the numbers a fresh motion computes."""
+    monkeypatch.setattr(measured, "_MOTIONS", type(measured._MOTIONS)())
+    t = np.arange(0.0, 100.01, 0.5)
+    path = tmp_path / "m.csv"
+    _write(path, t, {"t1_ax_g": np.sin(t / 9), "t1_az_g": 0.2 * t / 100,
+                     "t1_roty": np.cos(t / 20)})
+    args = {"axes": "nbdl-lab", "time_offset": 0.0, "position0": [0.1, 0.0, -0.5],
+            "euler0": [0.0, -0.1, 0.0], "offset": [0.02, 0.0, -0.05], "duration": 0.06,
+            "timestep": 1e-4, "where": "test"}
+    first, notes = measured.measured_motion(path, COLUMNS, **args)
+    notes["samples"] = -1
+    again, notes2 = measured.measured_motion(path, COLUMNS, **args)
+    assert again is first and notes2["samples"] == t.size
+    fresh, _ = measured._measured_motion(path, COLUMNS, **args)
+    grid = np.linspace(0.0, 0.06, 6001)
+    steps = np.sort(np.random.default_rng(3).uniform(0.0, 0.06, 700))
+    for times in (grid, steps, np.array([0.0]), grid, np.array([0.01]), steps, grid):
+        got, want = first.evaluate(times), fresh.evaluate(times)
+        fresh._last, fresh._small = (), ()      # the reference computes every time
+        for name in want:
+            for a, b in zip(got[name], want[name]):
+                assert np.array_equal(a, b), name
+    other, _ = measured.measured_motion(path, COLUMNS, **{**args, "time_offset": 0.001})
+    assert other is not first
+    _write(path, t, {"t1_ax_g": np.sin(t / 8), "t1_az_g": 0.2 * t / 100,
+                     "t1_roty": np.cos(t / 20)})
+    changed, _ = measured.measured_motion(path, COLUMNS, **args)
+    assert changed is not first
+    assert not np.array_equal(changed.evaluate(grid)["x"][2], first.evaluate(grid)["x"][2])
 
 
 def test_nbdl_scenarios_load_and_prepare():

@@ -55,8 +55,13 @@ finite number, data that do not cover the run, an unknown axis convention.
 
 from __future__ import annotations
 
+import copy
 import csv
+import hashlib
 import math
+import pickle
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -278,13 +283,20 @@ class RigidMotion:
         self.t_start = max([p.t_start for p in pieces], default=-math.inf)
         self.t_end = min([p.t_end for p in pieces], default=math.inf)
         self.where = where
-        self._last = (None, None)
+        # the last two time arrays (of 64 or more) evaluated and their values, and the last
+        # shorter one, replaced whole (threads share a motion that measured_motion kept): a
+        # sweep's cases sample the same knots, and check their steps in between
+        self._last: tuple = ()
+        self._small: tuple = ()
 
     def evaluate(self, times) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         t = np.atleast_1d(np.asarray(times, dtype=float))
         key = t.tobytes()
-        if self._last[0] == key:
-            return self._last[1]
+        for seen, values in self._small + self._last:
+            if seen == key:
+                if t.size >= 64 and self._last[0][0] != key:   # the most recent first
+                    self._last = ((key, values),) + tuple(e for e in self._last if e[0] != key)
+                return values
         if t.size and (t.min() < self.t_start - 1e-9 or t.max() > self.t_end + 1e-9):
             bad = t.max() if t.max() > self.t_end + 1e-9 else t.min()
             raise ForcingError(f"{self.where}: time {bad:.6g} s is outside the measured data "
@@ -305,7 +317,10 @@ class RigidMotion:
             out[name] = (self.p0[i] + q + rd[i], qd + drd[i], qa + ddrd[i])
         for k, name in enumerate(("roll", "pitch", "yaw")):
             out[name] = (ang[k], rate[k], acc[k])
-        self._last = (key, out)
+        if t.size >= 64:
+            self._last = ((key, out),) + self._last[:1]
+        else:                   # one time (the forcing's targets at t = 0: 18 calls)
+            self._small = ((key, out),)
         return out
 
     def prescriptions(self, text: str) -> dict[str, Prescription]:
@@ -319,12 +334,51 @@ class RigidMotion:
         return out
 
 
+_MOTIONS: OrderedDict[bytes, tuple[RigidMotion, dict]] = OrderedDict()   # by their inputs
+_MOTIONS_LOCK = threading.Lock()
+MOTIONS_KEPT = 4
+
+
 def measured_motion(path: Path, columns: dict, *, axes: str, time_offset: float,
                     position0, euler0, offset, duration: float, timestep: float,
                     smoothing=None, where: str = "measured") -> tuple[RigidMotion, dict]:
     """Read `path` (channels per `columns`: {input: {column, unit}}), convert to Bowman axes,
     shift by time_offset (s) and build the RigidMotion; (motion, notes). ForcingError on bad
-    input (see the module docstring); the data must cover [0, duration + timestep] s."""
+    input (see the module docstring); the data must cover [0, duration + timestep] s.
+
+    The last MOTIONS_KEPT motions are kept by their inputs (the file's bytes among them) and
+    handed out again, with a copy of their notes: a sweep's or a calibration's cases build
+    the same motion, and sampling it on the forcing's knots is most of a case's set-up
+    (RigidMotion remembers its last two samplings)."""
+    try:
+        content = hashlib.sha256(Path(path).read_bytes()).digest()
+    except OSError:
+        content = None          # read_columns says what is wrong with the file
+    key = pickle.dumps((str(path), content, columns, axes, time_offset,
+                        np.asarray(position0, dtype=float), np.asarray(euler0, dtype=float),
+                        np.asarray(offset, dtype=float), duration, timestep, smoothing, where))
+    with _MOTIONS_LOCK:
+        hit = _MOTIONS.get(key) if content is not None else None
+        if hit is not None:
+            _MOTIONS.move_to_end(key)
+    if hit is not None:
+        return hit[0], copy.deepcopy(hit[1])
+    motion, notes = _measured_motion(path, columns, axes=axes, time_offset=time_offset,
+                                     position0=position0, euler0=euler0, offset=offset,
+                                     duration=duration, timestep=timestep,
+                                     smoothing=smoothing, where=where)
+    if content is not None:
+        with _MOTIONS_LOCK:
+            _MOTIONS[key] = (motion, copy.deepcopy(notes))
+            while len(_MOTIONS) > MOTIONS_KEPT:
+                _MOTIONS.popitem(last=False)
+    return motion, notes
+
+
+def _measured_motion(path: Path, columns: dict, *, axes: str, time_offset: float,
+                     position0, euler0, offset, duration: float, timestep: float,
+                     smoothing=None, where: str = "measured") -> tuple[RigidMotion, dict]:
+    """measured_motion, computed."""
     if not isinstance(columns, dict) or "t" not in columns:
         raise ForcingError(f"{where}.columns: a table with t and at least one motion input is "
                            f"required; allowed inputs: {', '.join(INPUTS)}")
