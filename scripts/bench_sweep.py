@@ -72,8 +72,8 @@ def median_ms(samples) -> float:
 
 def setup_profile(cases: int) -> dict[str, float]:
     """Medians (ms) of each part of a side case's set-up, one thread, every case new."""
+    from vom_mj.model.mjcf import kinematic_model
     from vom_mj.model.plugin import config
-    from vom_mj.sim.simulate import kinematic_model
 
     sweep = side(3 * cases + 3)
     adapter = sw.scenario_object("side")

@@ -22,12 +22,15 @@ whole reference posture rigidly by A_root^T there. Straight joints: nothing chan
 
 from __future__ import annotations
 
+import pickle
+import threading
+
 import mujoco
 import numpy as np
 
 from ..laws.kinematics import C
 from ..laws.reference import Layout, References
-from ..occupant.geometry import geometry, muscle_elements
+from ..occupant.geometry import geometry, muscle_elements, structure
 from ..occupant.parameters import Occupant
 from .plugin import add_plugin
 
@@ -196,7 +199,7 @@ def straight_references(occ: Occupant):
     """Elastic references (vom_mj.laws.reference.References) of the reference posture (qpos0),
     the plugin's default: the straight posture, or with neutral frames the posture with every
     joint in its neutral posture (w0 = (0, 0, 1), psi0 = 0 there too, as measured from a')."""
-    m = build_model(occ, forces="reference")
+    m = kinematic_model(occ)
     d = mujoco.MjData(m)
     return References.of(m, d, Layout.of(m, occ))
 
@@ -204,6 +207,31 @@ def straight_references(occ: Occupant):
 def build_model(occ: Occupant, **kwargs) -> mujoco.MjModel:
     """Compile the occupant's MjSpec (see build_spec for the options)."""
     return build_spec(occ, **kwargs).compile()
+
+
+_KINEMATIC: dict[bytes, mujoco.MjModel] = {}
+_KINEMATIC_LOCK = threading.Lock()
+
+
+def kinematic_model(occ: Occupant, root: int = 1, root_joint: str = "free") -> mujoco.MjModel:
+    """The reference-path model of the occupant (build_model(occ, root, root_joint,
+    forces="reference", drawn=False)), compiled once per process for each structure
+    (occupant.geometry.structure: the tree, inertias, gravity, active Maxwell elements) and
+    shared by every caller: for kinematics, postures, elastic references, impulses and the
+    Python laws' statics (state.apply, References, Laws, mj_forward at rest), which never step
+    or change it. Compiling costs 1-2 ms, and a scenario's set-up needs several."""
+    occ.validate()
+    key = pickle.dumps((structure(occ), int(root), str(root_joint)))
+    with _KINEMATIC_LOCK:
+        m = _KINEMATIC.get(key)
+    if m is None:
+        m = build_model(occ, root=root, root_joint=root_joint, forces="reference",
+                        drawn=False)
+        with _KINEMATIC_LOCK:
+            if len(_KINEMATIC) > 64:
+                _KINEMATIC.clear()
+            _KINEMATIC[key] = m
+    return m
 
 
 def to_xml(occ: Occupant, **kwargs) -> str:

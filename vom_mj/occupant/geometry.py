@@ -113,3 +113,32 @@ def muscle_elements(occ: Occupant) -> list[tuple[str, object]]:
     if occ.neck.muscle.active:
         out.append(("neck_length", occ.neck.muscle))
     return out
+
+
+# Joint-block and neck fields that enter only the laws (the plugin's config, the Python
+# reference), never a compiled model's tree, inertias or options.
+BLOCK_LAWS = ("stop_front", "stop_back", "stop_side", "stop_twist", "ramp",
+              "stop_bending_k", "stop_bending_c", "stop_twist_k", "stop_twist_c",
+              "elastic_bending_k", "elastic_bending_c", "elastic_twist_k", "elastic_twist_c",
+              "muscle_bending", "muscle_twist")
+NECK_LAWS = ("k", "c", "muscle")
+
+
+def structure(occ: Occupant) -> tuple:
+    """What a compiled model of the occupant depends on: the occupant with every law-only
+    field (BLOCK_LAWS, NECK_LAWS) blanked, and the names of its active Maxwell elements (their
+    actuators). Any other field, known or added later, stays in: equal structures compile to
+    the same model. Picklable (the model caches key on its pickle)."""
+    import copy
+
+    def blank(obj, fields):
+        out = copy.copy(obj)
+        for f in fields:
+            setattr(out, f, None)
+        return out
+
+    bare = copy.copy(occ)
+    bare.joints = [blank(j, BLOCK_LAWS) for j in occ.joints]
+    bare.nt, bare.nh, bare.ht = (blank(b, BLOCK_LAWS) for b in (occ.nt, occ.nh, occ.ht))
+    bare.neck = blank(occ.neck, NECK_LAWS)
+    return bare, tuple(name for name, _ in muscle_elements(occ))

@@ -118,7 +118,7 @@ def _solve(occ, posture: state_stage.Posture, root: int, where: str, tol: float)
 
     from .initial import neck_coordinates
 
-    m = model_stage.build_model(occ, root=root, root_joint="bowman", forces="reference")
+    m = model_stage.kinematic_model(occ, root=root, root_joint="bowman")
     d = mujoco.MjData(m)
     dref = mujoco.MjData(m)
     laws = Laws(m, occ)

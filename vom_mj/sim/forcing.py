@@ -259,7 +259,7 @@ class Forcing:
         their inertial angles, as in Bowman's coordinates); root x, y, z and their rates
         translate the whole occupant; neck components replace those of the neck vector.
         model: a compiled model of this occupant's geometry with `root` and the bowman root
-        joint, used for its kinematics only (e.g. vom_mj.sim.simulate.kinematic_model's); None
+        joint, used for its kinematics only (e.g. vom_mj.model.mjcf.kinematic_model's); None
         compiles one. data: an MjData of `model` to work in (its state is overwritten)."""
         from ..model import mjcf as model_stage
 

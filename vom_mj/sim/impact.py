@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from ..laws import kinematics as kin
-from ..model.mjcf import build_model
+from ..model.mjcf import kinematic_model
 from . import state as state_stage
 from .initial import InitialConditionError, point_jacobian, posture_from_state
 
@@ -109,7 +109,7 @@ def impact_posture(occ, posture: state_stage.Posture, point, components: str = "
                    velocity=None, lock=()) -> tuple[state_stage.Posture, Impact]:
     """The post-impact Posture (same angles and positions, new rates) of `posture`, for
     starting a Simulation just after the impact; and the Impact."""
-    m = build_model(occ)
+    m = kinematic_model(occ)
     d = mujoco.MjData(m)
     state_stage.apply(m, d, occ, posture)
     result = stop_point(m, d, point, components, velocity, lock)

@@ -310,7 +310,7 @@ def constrained_rates(occ: Occupant, posture: state_stage.Posture, unknowns, con
         raise InitialConditionError(f"{where}: {len(groups)} unknowns but {len(constraints)} "
                                     "constraints; give as many of each")
     refs = [[_slot_ref(occ, n, where) for n in g] for g in groups]
-    m = model_stage.build_model(occ, root=root)
+    m = model_stage.kinematic_model(occ, root=root)
     d = mujoco.MjData(m)
     rows = []
     for k, (pt, comp, _) in enumerate(constraints):
@@ -369,7 +369,7 @@ def _has(*coefficients) -> bool:
 
 def stop_violations(occ: Occupant, posture: state_stage.Posture, tol: float = 1e-12):
     """[(joint, kind, angle, stop angle, heading)] of every stop the posture deforms (rad)."""
-    m = model_stage.build_model(occ)
+    m = model_stage.kinematic_model(occ)
     d = mujoco.MjData(m)
     state_stage.apply(m, d, occ, posture)
     lw = Laws(m, occ)

@@ -21,7 +21,6 @@ import numpy as np
 
 from ..laws.reference import Laws, References
 from ..model import mjcf as model_stage
-from ..occupant.geometry import geometry
 from ..occupant.parameters import Occupant
 from . import adaptive, constraints, timers
 from . import state as state_stage
@@ -433,35 +432,6 @@ class Simulation:
     def set_state(self, qpos, qvel, act, time=0.0) -> None:
         self.d.qpos[:], self.d.qvel[:], self.d.act[:] = qpos, qvel, act
         self.d.time = time
-
-
-_KINEMATIC: dict[bytes, mujoco.MjModel] = {}
-_KINEMATIC_LOCK = threading.Lock()
-
-
-def kinematic_model(occ: Occupant, root: int = 1, root_joint: str = "free") -> mujoco.MjModel:
-    """A compiled reference-path model of the occupant's geometry, shared by every caller with
-    the same geometry, masses, inertias, root and root joint (compiled once per process): for
-    posture and elastic-reference computations (state.apply, physics.References,
-    Forcing.dofs), which read only the tree and its inertias (mj_comPos). Do not step or change
-    it: its laws and actuators are those of the first occupant with this tree."""
-    from dataclasses import fields
-
-    geo = geometry(occ)
-    parts = [np.asarray(getattr(geo, f.name), dtype=float).ravel() for f in fields(geo)]
-    parts += [np.array([e.mass, *e.inertia], dtype=float) for e in occ.elements]
-    parts.append(np.array([occ.head.mass, *occ.head.inertia], dtype=float))
-    key = f"{occ.n}|{root}|{root_joint}|".encode() + np.concatenate(parts).tobytes()
-    with _KINEMATIC_LOCK:
-        m = _KINEMATIC.get(key)
-    if m is None:
-        m = model_stage.build_model(occ, root=root, root_joint=root_joint, forces="reference",
-                                    drawn=False)
-        with _KINEMATIC_LOCK:
-            if len(_KINEMATIC) > 64:
-                _KINEMATIC.clear()
-            _KINEMATIC[key] = m
-    return m
 
 
 _SCRATCH = threading.local()

@@ -81,7 +81,8 @@ def _body(m, name: str) -> int:
 
 def _occupant_model(occ):
     """The occupant alone (free root at the pelvis, reference forces), for postures."""
-    from .simulate import kinematic_data, kinematic_model
+    from ..model.mjcf import kinematic_model
+    from .simulate import kinematic_data
 
     m = kinematic_model(occ, root=PELVIS, root_joint="free")
     return m, kinematic_data(m)

@@ -60,7 +60,7 @@ def _centre(occ, posture, element: int) -> np.ndarray:
     """Bowman inertial position (m) of an element's mass centre in a posture."""
     import mujoco
 
-    m = model_stage.build_model(occ)
+    m = model_stage.kinematic_model(occ)
     d = mujoco.MjData(m)
     state_stage.apply(m, d, occ, posture)
     body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"element{element}")

@@ -45,7 +45,7 @@ def prepare(scn: Scenario, simulation: bool = True) -> Prepared:
     simulation=False: the same checks and the initial posture on the prescription, but no
     Simulation (sim and comparison None), for batch runs that compile their own model
     (vom_mj.crash.sweep); the posture is computed on a shared compiled model of the occupant's tree
-    (vom_mj.sim.simulate.kinematic_model). The Simulation, when built, tabulates a native forcing
+    (vom_mj.model.mjcf.kinematic_model). The Simulation, when built, tabulates a native forcing
     up to the scenario's duration, so `run` compiles no second model.
 
     Forcing the step cannot follow is refused here (`check_resolvable`). A value set by --set
@@ -77,7 +77,8 @@ def _reblame(text: str, scn: Scenario) -> str:
 
 
 def _prepare(scn: Scenario, simulation: bool) -> Prepared:
-    from ...sim.simulate import kinematic_data, kinematic_model
+    from ...model.mjcf import kinematic_model
+    from ...sim.simulate import kinematic_data
 
     where = scn.where
     spec = scn.doc.get("initial", {})

@@ -29,7 +29,6 @@ the same structure (run_case runs, checks and summarises a case before the next 
 from __future__ import annotations
 
 import contextlib
-import copy
 import pickle
 import threading
 from collections import OrderedDict
@@ -55,14 +54,6 @@ FORCING_ATTRIBUTES = ("knots", "time", "q", "qdot", "qacc", "qpos_offset", "tole
 NUMBER_WIDTH = 25     # characters per number of a decimal attribute (repr of a double: <= 24)
 REVISION_WIDTH = 20   # characters of the revision slot
 TEMPLATES_PER_THREAD = 8
-
-# Joint-block and neck fields that enter only the plugin config (model.plugin.config), never
-# the compiled structure; every other occupant field is part of the structure key.
-_BLOCK_LAWS = ("stop_front", "stop_back", "stop_side", "stop_twist", "ramp",
-               "stop_bending_k", "stop_bending_c", "stop_twist_k", "stop_twist_c",
-               "elastic_bending_k", "elastic_bending_c", "elastic_twist_k", "elastic_twist_c",
-               "muscle_bending", "muscle_twist")
-_NECK_LAWS = ("k", "c", "muscle")
 
 _state = {"on": True}
 _local = threading.local()
@@ -98,24 +89,12 @@ def _shape(cfg: dict[str, str]) -> tuple:
 
 
 def structure_key(occ, options: dict, forcing_names: tuple, shapes: tuple) -> bytes:
-    """What the compiled model depends on: the occupant without its law-only fields (with
-    which Maxwell elements are active), the model options, the forced coordinates and the
-    config attributes' widths."""
-    from ...occupant.geometry import muscle_elements
+    """What the compiled model depends on: the occupant's structure (occupant.geometry.
+    structure: without its law-only fields, with which Maxwell elements are active), the model
+    options, the forced coordinates and the config attributes' widths."""
+    from ...occupant.geometry import structure
 
-    bare = copy.copy(occ)
-    bare.joints = [_blank(j, _BLOCK_LAWS) for j in occ.joints]
-    bare.nt, bare.nh, bare.ht = (_blank(b, _BLOCK_LAWS) for b in (occ.nt, occ.nh, occ.ht))
-    bare.neck = _blank(occ.neck, _NECK_LAWS)
-    active = tuple(name for name, _ in muscle_elements(occ))
-    return pickle.dumps((bare, active, sorted(options.items()), forcing_names, shapes))
-
-
-def _blank(obj, fields):
-    out = copy.copy(obj)
-    for f in fields:
-        setattr(out, f, None)
-    return out
+    return pickle.dumps((structure(occ), sorted(options.items()), forcing_names, shapes))
 
 
 # The numeric elements of a template that hold the forcing tables (vom.forcing's time, q,

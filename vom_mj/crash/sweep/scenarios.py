@@ -71,11 +71,12 @@ def add_summary_sensors(spec: mujoco.MjSpec) -> None:
 def _start(occ, posture, root: int, root_joint: str):
     """(elastic references, qpos, qvel) of a posture, as a Simulation takes them (SPEC §4.3:
     the posture at t = 0 is the elastic equilibrium). These depend on the tree and the posture
-    only, so they are computed on the model vom_mj.sim.simulate.kinematic_model compiles once per
+    only, so they are computed on the model vom_mj.model.mjcf.kinematic_model compiles once per
     tree and shares (read-only) with every case that has it."""
     from ...laws.reference import Layout, References
+    from ...model.mjcf import kinematic_model
     from ...sim import state as state_stage
-    from ...sim.simulate import kinematic_data, kinematic_model
+    from ...sim.simulate import kinematic_data
 
     m = kinematic_model(occ, root=root, root_joint=root_joint)
     d = kinematic_data(m)
@@ -119,7 +120,7 @@ def setup_from_occupant(occ, posture, duration: float, timestep: float, path: st
     elif path == "plugin":
         refs, qpos, qvel = _start(occ, posture, root, root_joint)
         if build is not None:
-            from ...sim.simulate import kinematic_model
+            from ...model.mjcf import kinematic_model
 
             return build(occ, refs, qpos, qvel, None, steps, path, timestep=timestep, root=root,
                          root_joint=root_joint, joints=kinematic_model(occ, root=root,
@@ -244,7 +245,7 @@ class LibraryScenario:
     def setup(self, settings: dict, path: str = "plugin", build=None) -> CaseSetup:
         # The scenario's checks and initial posture, without its Simulation; build (default
         # setup_forced: a compile per case) makes the case's model with the forcing tables.
-        from ...sim.simulate import kinematic_model
+        from ...model.mjcf import kinematic_model
 
         prep = self.lib.prepare(self.load(settings), simulation=False)
         scn, occ = prep.scenario, prep.scenario.occupant
