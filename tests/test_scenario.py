@@ -111,6 +111,26 @@ def test_belt_lag_extreme_and_torso_yaw():
         assert yaw(t)[0] == pytest.approx(sol.sol(t)[0], rel=1e-6)
 
 
+def test_belt_lags_are_kept_by_their_numbers():
+    """responses.belt_lag hands out the integrated torso yaw it made for the same numbers
+    (the callables, which are pure functions of t) and integrates anew for others; a kept
+    one gives the numbers of a fresh integration."""
+    from vom_mj.crash.scenario import responses
+
+    args = (120.0, 0.06, -4.24, 12.0, 1.0, 0.25)
+    torso, car = responses.belt_lag(*args)
+    again, _ = responses.belt_lag(*[float(a) for a in args])
+    other, _ = responses.belt_lag(*args[:4], 0.7, args[5])
+    assert again is torso and other is not torso
+    psi_c, rate_c, _, t_max = car
+    fresh = S._segments(lambda t, y, yd: 144.0 * (psi_c(t) - y) + 24.0 * (rate_c(t) - yd),
+                        [0.06, t_max], 0.25)
+    t = np.linspace(0.0, 0.25, 501)
+    for k in range(3):
+        np.testing.assert_array_equal(torso[k](t), fresh[k](t))
+    assert np.abs(other[0](t) - torso[0](t)).max() > 1e-4      # less damping: another lag
+
+
 def test_lateral_pulse_speed_change_and_roll_peak():
     prep = S.prepare(S.load("side"))
     y = prep.drive.vom["y"]

@@ -28,7 +28,7 @@ from ...sim import prescription
 from ...sim import state as state_stage
 from ...sim.prescription import Function
 from .drive import Drive
-from .responses import _haversine, _pulse_response, _remember_last, _segments, car_yaw, grid_extreme
+from .responses import _haversine, _pulse_response, _remember_last, belt_lag, grid_extreme
 from .values import (
     MIN_FEATURE_STEPS,
     ScenarioError,
@@ -296,10 +296,8 @@ def excite_car_yaw(scn, table: dict, posture) -> Drive:
     _check_frequency(where, "belt_frequency", table.get("belt_frequency", "12 rad/s"), w,
                      scn.timestep)
     zeta = _fraction(f"{where}.belt_damping", table.get("belt_damping", 1.0), 0.0, 10.0)
-    psi_c, rate_c, _, t_max = car_yaw(acc1, t_r, acc2)
-    horizon = scn.duration + 0.05
-    yq, yqd, yqa = _segments(lambda t, y, yd: w * w * (psi_c(t) - y)
-                             + 2 * zeta * w * (rate_c(t) - yd), [t_r, t_max], horizon)
+    (yq, yqd, yqa), (psi_c, _, _, t_max) = belt_lag(acc1, t_r, acc2, w, zeta,
+                                                     scn.duration + 0.05)
     yaw = Function(yq, yqd, yqa, "torso yaw (car yaw through a belt lag)", smooth=True)
     if not 1 <= element <= scn.occupant.n:
         raise ScenarioError(f"{where}.element = {element}: allowed range is 1..{scn.occupant.n}")

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
+from collections import OrderedDict
 
 import numpy as np
 
@@ -214,3 +216,31 @@ def car_yaw(acc1: float, t_r: float, acc2: float):
         return np.where(t < t_r, acc1, np.where(t < t_max, acc2, 0.0))
 
     return psi, rate, accel, t_max
+
+
+_BELT_LAGS: OrderedDict[tuple, tuple] = OrderedDict()
+_BELT_LAGS_LOCK = threading.Lock()
+
+
+def belt_lag(acc1: float, t_r: float, acc2: float, w: float, zeta: float, horizon: float):
+    """The §10.5 torso yaw lagging the car yaw (car_yaw(acc1, t_r, acc2)) through a belt:
+    psi'' = w^2 (psi_car - psi) + 2 zeta w (psi_car' - psi') from rest, integrated by
+    _segments on [0, horizon] s with restarts at the car's breaks; returns the torso's (q, q',
+    q'') callables and the car's (psi, psi', psi'', t_max). The last 16 are kept by their
+    numbers (the callables are pure functions of t): every case of a sweep over the occupant
+    integrates the same one (~14 ms)."""
+    key = tuple(float(v) for v in (acc1, t_r, acc2, w, zeta, horizon))
+    with _BELT_LAGS_LOCK:
+        hit = _BELT_LAGS.get(key)
+        if hit is not None:
+            _BELT_LAGS.move_to_end(key)
+            return hit
+    car = car_yaw(acc1, t_r, acc2)
+    psi_c, rate_c, _, t_max = car
+    torso = _segments(lambda t, y, yd: w * w * (psi_c(t) - y) + 2 * zeta * w * (rate_c(t) - yd),
+                      [t_r, t_max], horizon)
+    with _BELT_LAGS_LOCK:
+        _BELT_LAGS[key] = (torso, car)
+        while len(_BELT_LAGS) > 16:
+            _BELT_LAGS.popitem(last=False)
+    return torso, car
