@@ -219,8 +219,9 @@ def kinematic_model(occ: Occupant, root: int = 1, root_joint: str = "free") -> m
     (occupant.geometry.structure: the tree, inertias, gravity, active Maxwell elements) and
     shared by every caller: for kinematics, postures, elastic references, impulses and the
     Python laws' statics (state.apply, References, Laws, mj_forward at rest), which never step
-    or change it. Compiling costs 1-2 ms, and a scenario's set-up needs several."""
-    occ.validate()
+    or change it. Compiling costs 1-2 ms, and a scenario's set-up needs several. The first
+    occupant of a structure is validated as it compiles (build_spec); occupants are validated
+    where they are made (parameters.occupant_from_dict)."""
     key = pickle.dumps((structure(occ), int(root), str(root_joint)))
     with _KINEMATIC_LOCK:
         m = _KINEMATIC.get(key)
