@@ -16,7 +16,11 @@ and the end, since other work on the machine slows every figure):
    cases and at the end, and their ratio (flat: within 5%);
 4. error-controlled steps (timestep = "auto", the default tolerance and 1e-6) against the
    fixed 0.1 ms, whole pipeline, 200 ms side impacts and free releases, 1 and 2 threads
-   (--auto: this section alone).
+   (--auto: this section alone);
+5. each library scenario's sweep case on auto steps (SETUP_SWEEPS: side over delta-v; side,
+   frontal, oblique-chest and nbdl-12g over the N-T muscle level, at their own durations):
+   the Python set-up of a case (compiled once, one thread, medians over cases) and the whole
+   pipeline's crashes/s on 2 threads (--setups: this section alone).
 """
 
 from __future__ import annotations
@@ -156,6 +160,7 @@ def main() -> int:
     ap.add_argument("--memory", type=int, default=10_000, help="cases of the memory sweep")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--auto", action="store_true", help="section 4 alone")
+    ap.add_argument("--setups", action="store_true", help="section 5 alone")
     args = ap.parse_args()
     r, n = max(1, args.repeats), (10 if args.quick else args.cases)
     mem_cases = 1200 if args.quick else args.memory
@@ -163,8 +168,8 @@ def main() -> int:
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; "
           f"MuJoCo {mujoco.__version__}")
 
-    if args.auto:
-        auto_section(n, r)
+    if args.auto or args.setups:
+        (auto_section if args.auto else setups_section)(n, r)
         print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
         return 0
     p = setup_profile(10 if args.quick else 30)
@@ -195,8 +200,45 @@ def main() -> int:
           f"2 threads): {m['first']:.0f} MB after {m['first_n']} cases, {m['last']:.0f} MB "
           f"after {mem_cases} ({m['last'] / m['first'] - 1:+.1%}); {m['rate']:.0f} cases/s")
     auto_section(n, r)
+    setups_section(n, r)
     print(f"\nload average at the end: {os.getloadavg()[0]:.2f}")
     return 0
+
+
+# (label, scenario, swept setting, low, high, unit) of section 5
+SETUP_SWEEPS = (
+    ("side, delta-v", "side", "excitation.delta_v", 15.0, 23.0, "mph"),
+    ("side, N-T muscle", "side", "neck.nt.muscle_bending.level", 0.5, 10.0, "ft*lbf"),
+    ("frontal, N-T muscle", "frontal", "neck.nt.muscle_bending.level", 0.5, 10.0, "ft*lbf"),
+    ("oblique-chest, N-T muscle", "oblique-chest", "neck.nt.muscle_bending.level", 0.5, 10.0,
+     "ft*lbf"),
+    ("nbdl-12g, N-T muscle", "nbdl-12g", "neck.nt.muscle_bending.level", 0.5, 10.0, "ft*lbf"),
+)
+
+
+def setup_sweep(scenario: str, key: str, low: float, high: float, unit: str,
+                cases: int) -> sw.Sweep:
+    return sw.parse_sweep({"scenario": scenario, "method": "random", "samples": cases, "seed": 1,
+                           "set": {"timestep": "auto"}, "moments": "none", "parameters": {
+                               key: {"distribution": "uniform", "low": low, "high": high,
+                                     "unit": unit}}})
+
+
+def setups_section(n: int, r: int) -> None:
+    print(f"\n5. a sweep case of each library scenario on auto steps (compiled once): its "
+          f"Python set-up (one thread, the median over {max(n, 20)} cases after 5) and the "
+          f"whole pipeline on 2 threads ({n} cases, medians of {r} runs):")
+    print("   sweep                       set-up ms  crashes/s")
+    for label, scenario, key, low, high, unit in SETUP_SWEEPS:
+        sweep = setup_sweep(scenario, key, low, high, unit, max(n, 20) + 5)
+        adapter = sw.scenario_object(scenario)
+        times = []
+        for i in range(sweep.size):
+            t0 = time.perf_counter()
+            adapter.setup(sweep.settings(i), build=compiled.setup_forced_once)
+            times.append(time.perf_counter() - t0)
+        rate = throughput(setup_sweep(scenario, key, low, high, unit, n), 2, r, once=True)
+        print(f"   {label:26s}  {median_ms(times[5:]):9.2f}  {rate:9.1f}")
 
 
 def auto_section(n: int, r: int) -> None:
