@@ -14,6 +14,7 @@ import pytest
 from vom_mj.crash import scenario as sc
 from vom_mj.laws import kinematics as kin
 from vom_mj.occupant.geometry import muscle_elements
+from vom_mj.occupant.kept import Kept
 from vom_mj.sim import equilibrium, initial, measured
 from vom_mj.sim import forcing as forcing_stage
 from vom_mj.sim.simulate import check_prescription
@@ -214,13 +215,13 @@ def test_rest_solutions_are_kept_by_their_inputs(monkeypatch):
     assert len(muscle_elements(variants[2])) > len(muscle_elements(variants[0])) == 0
     solved = []
     for o in variants:                      # each solved afresh
-        monkeypatch.setattr(equilibrium, "_SOLVED", type(equilibrium._SOLVED)())
+        monkeypatch.setattr(equilibrium, "SOLVED", Kept(16, copy=copy.deepcopy))
         solved.append(equilibrium.rest(o, posture))
     assert all(_same_rest(solved[0], r) for r in solved[1:])
     calls = []
     real = equilibrium._solve
     monkeypatch.setattr(equilibrium, "_solve", lambda *a: calls.append(a) or real(*a))
-    monkeypatch.setattr(equilibrium, "_SOLVED", type(equilibrium._SOLVED)())
+    monkeypatch.setattr(equilibrium, "SOLVED", Kept(16, copy=copy.deepcopy))
     first = equilibrium.rest(variants[0], posture)
     first.references.euler[:] = 99.0        # the caller's copy
     again = equilibrium.rest(variants[2], posture)
@@ -238,7 +239,7 @@ def test_measured_motions_are_kept_by_their_inputs(tmp_path, monkeypatch):
     """measured_motion hands out the motion it built for the same inputs (a copy of its
     notes), and builds anew when the file's bytes or an input change; a motion's remembered
     samplings (two grids, one short array) give the numbers a fresh motion computes."""
-    monkeypatch.setattr(measured, "_MOTIONS", type(measured._MOTIONS)())
+    monkeypatch.setattr(measured, "MOTIONS", Kept(4))
     t = np.arange(0.0, 100.01, 0.5)
     path = tmp_path / "m.csv"
     _write(path, t, {"t1_ax_g": np.sin(t / 9), "t1_az_g": 0.2 * t / 100,

@@ -22,15 +22,13 @@ whole reference posture rigidly by A_root^T there. Straight joints: nothing chan
 
 from __future__ import annotations
 
-import pickle
-import threading
-
 import mujoco
 import numpy as np
 
 from ..laws.kinematics import C
 from ..laws.reference import Layout, References
 from ..occupant.geometry import geometry, muscle_elements, structure
+from ..occupant.kept import Kept, inputs_key
 from ..occupant.parameters import Occupant
 from .plugin import add_plugin
 
@@ -209,8 +207,7 @@ def build_model(occ: Occupant, **kwargs) -> mujoco.MjModel:
     return build_spec(occ, **kwargs).compile()
 
 
-_KINEMATIC: dict[bytes, mujoco.MjModel] = {}
-_KINEMATIC_LOCK = threading.Lock()
+KINEMATIC = Kept(64)     # kinematic_model's compiled models by structure
 
 
 def kinematic_model(occ: Occupant, root: int = 1, root_joint: str = "free") -> mujoco.MjModel:
@@ -222,17 +219,9 @@ def kinematic_model(occ: Occupant, root: int = 1, root_joint: str = "free") -> m
     or change it. Compiling costs 1-2 ms, and a scenario's set-up needs several. The first
     occupant of a structure is validated as it compiles (build_spec); occupants are validated
     where they are made (parameters.occupant_from_dict)."""
-    key = pickle.dumps((structure(occ), int(root), str(root_joint)))
-    with _KINEMATIC_LOCK:
-        m = _KINEMATIC.get(key)
-    if m is None:
-        m = build_model(occ, root=root, root_joint=root_joint, forces="reference",
-                        drawn=False)
-        with _KINEMATIC_LOCK:
-            if len(_KINEMATIC) > 64:
-                _KINEMATIC.clear()
-            _KINEMATIC[key] = m
-    return m
+    return KINEMATIC.get(inputs_key(structure(occ), int(root), str(root_joint)),
+                         lambda: build_model(occ, root=root, root_joint=root_joint,
+                                             forces="reference", drawn=False))
 
 
 def to_xml(occ: Occupant, **kwargs) -> str:

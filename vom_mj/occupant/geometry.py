@@ -142,3 +142,22 @@ def structure(occ: Occupant) -> tuple:
     bare.nt, bare.nh, bare.ht = (blank(b, BLOCK_LAWS) for b in (occ.nt, occ.nh, occ.ht))
     bare.neck = blank(occ.neck, NECK_LAWS)
     return bare, tuple(name for name, _ in muscle_elements(occ))
+
+
+def without_muscles(occ: Occupant) -> Occupant:
+    """A shallow copy of the occupant with its Maxwell elements' fields set to None, for the
+    keys of memos whose values do not depend on them (statics: the muscles start at zero force
+    and load nothing at rest). Not an occupant to build or run."""
+    import copy
+
+    def bare(block):
+        out = copy.copy(block)
+        out.muscle_bending = out.muscle_twist = None
+        return out
+
+    out = copy.copy(occ)
+    out.joints = [bare(j) for j in occ.joints]
+    out.nt, out.nh, out.ht = (bare(b) for b in (occ.nt, occ.nh, occ.ht))
+    out.neck = copy.copy(occ.neck)
+    out.neck.muscle = None
+    return out

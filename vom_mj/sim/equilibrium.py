@@ -24,9 +24,6 @@ from __future__ import annotations
 
 import copy
 import math
-import pickle
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import mujoco
@@ -35,6 +32,8 @@ import numpy as np
 from ..laws import kinematics as kin
 from ..laws.reference import Laws, References
 from ..model import mjcf as model_stage
+from ..occupant.geometry import without_muscles
+from ..occupant.kept import Kept, inputs_key
 from . import state as state_stage
 
 
@@ -66,27 +65,14 @@ def _normal_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a, np.cross(u, a)
 
 
-_SOLVED: OrderedDict[bytes, Rest] = OrderedDict()   # rest's solutions by their inputs
-_SOLVED_LOCK = threading.Lock()
-SOLVED_KEPT = 16
+SOLVED = Kept(16, copy=copy.deepcopy)    # rest's solutions by their inputs (_rest_key)
 
 
-def _inputs_key(occ, posture, root: int, where: str, tol: float) -> bytes:
+def _rest_key(occ, posture, root: int, where: str, tol: float) -> bytes:
     """What rest's solution depends on: the occupant without its Maxwell muscles (they start
-    at zero force, so at rest they load nothing: tests/test_equilibrium.py holds solutions
-    with other muscles equal bit for bit), the posture, root, where and tol."""
-    bare = copy.copy(occ)
-    bare.joints = [_without_muscles(j) for j in occ.joints]
-    bare.nt, bare.nh, bare.ht = (_without_muscles(b) for b in (occ.nt, occ.nh, occ.ht))
-    bare.neck = copy.copy(occ.neck)
-    bare.neck.muscle = None
-    return pickle.dumps((bare, posture, int(root), str(where), float(tol)))
-
-
-def _without_muscles(block):
-    out = copy.copy(block)
-    out.muscle_bending = out.muscle_twist = None
-    return out
+    at zero force, so at rest they load nothing: tests/test_measured.py holds solutions with
+    other muscles equal bit for bit), the posture, root, where and tol."""
+    return inputs_key(without_muscles(occ), posture, int(root), str(where), float(tol))
 
 
 def rest(occ, posture: state_stage.Posture, root: int = 1, where: str = "initial.rest",
@@ -94,22 +80,11 @@ def rest(occ, posture: state_stage.Posture, root: int = 1, where: str = "initial
     """Solve the neck length and elastic references that hold `posture` still under gravity
     with element `root` held (see the module docstring). RestError when they cannot.
 
-    A solution is kept (the last SOLVED_KEPT, by their inputs: _inputs_key) and a repeated
-    call gets a copy of it: a sweep or a calibration that varies the muscles solves the
-    same rest for every case (~0.1 s each, a large part of an NBDL case)."""
-    key = _inputs_key(occ, posture, root, where, tol)
-    with _SOLVED_LOCK:
-        hit = _SOLVED.get(key)
-        if hit is not None:
-            _SOLVED.move_to_end(key)
-    if hit is not None:
-        return copy.deepcopy(hit)
-    solved = _solve(occ, posture, root, where, tol)
-    with _SOLVED_LOCK:
-        _SOLVED[key] = copy.deepcopy(solved)
-        while len(_SOLVED) > SOLVED_KEPT:
-            _SOLVED.popitem(last=False)
-    return solved
+    The last 16 solutions are kept (SOLVED, by _rest_key) and a repeated call gets a copy:
+    a sweep or a calibration that varies the muscles solves the same rest for every case
+    (~0.1 s each, a large part of an NBDL case)."""
+    return SOLVED.get(_rest_key(occ, posture, root, where, tol),
+                      lambda: _solve(occ, posture, root, where, tol))
 
 
 def _solve(occ, posture: state_stage.Posture, root: int, where: str, tol: float) -> Rest:

@@ -59,14 +59,12 @@ import copy
 import csv
 import hashlib
 import math
-import pickle
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..occupant.kept import Kept, inputs_key
 from ..occupant.units import unit_factor
 from .prescription import ForcingError, Function, Prescription
 
@@ -334,9 +332,7 @@ class RigidMotion:
         return out
 
 
-_MOTIONS: OrderedDict[bytes, tuple[RigidMotion, dict]] = OrderedDict()   # by their inputs
-_MOTIONS_LOCK = threading.Lock()
-MOTIONS_KEPT = 4
+MOTIONS = Kept(4)    # measured_motion's (motion, notes) by their inputs
 
 
 def measured_motion(path: Path, columns: dict, *, axes: str, time_offset: float,
@@ -346,33 +342,23 @@ def measured_motion(path: Path, columns: dict, *, axes: str, time_offset: float,
     shift by time_offset (s) and build the RigidMotion; (motion, notes). ForcingError on bad
     input (see the module docstring); the data must cover [0, duration + timestep] s.
 
-    The last MOTIONS_KEPT motions are kept by their inputs (the file's bytes among them) and
-    handed out again, with a copy of their notes: a sweep's or a calibration's cases build
-    the same motion, and sampling it on the forcing's knots is most of a case's set-up
+    The last 4 motions are kept (MOTIONS) by their inputs, the file's bytes among them, and
+    handed out again with a copy of their notes: a sweep's or a calibration's cases build the
+    same motion, and sampling it on the forcing's knots was most of a case's set-up
     (RigidMotion remembers its last two samplings)."""
+    args = {"axes": axes, "time_offset": time_offset, "position0": position0,
+            "euler0": euler0, "offset": offset, "duration": duration, "timestep": timestep,
+            "smoothing": smoothing, "where": where}
     try:
-        content = hashlib.sha256(Path(path).read_bytes()).digest()
-    except OSError:
-        content = None          # read_columns says what is wrong with the file
-    key = pickle.dumps((str(path), content, columns, axes, time_offset,
-                        np.asarray(position0, dtype=float), np.asarray(euler0, dtype=float),
-                        np.asarray(offset, dtype=float), duration, timestep, smoothing, where))
-    with _MOTIONS_LOCK:
-        hit = _MOTIONS.get(key) if content is not None else None
-        if hit is not None:
-            _MOTIONS.move_to_end(key)
-    if hit is not None:
-        return hit[0], copy.deepcopy(hit[1])
-    motion, notes = _measured_motion(path, columns, axes=axes, time_offset=time_offset,
-                                     position0=position0, euler0=euler0, offset=offset,
-                                     duration=duration, timestep=timestep,
-                                     smoothing=smoothing, where=where)
-    if content is not None:
-        with _MOTIONS_LOCK:
-            _MOTIONS[key] = (motion, copy.deepcopy(notes))
-            while len(_MOTIONS) > MOTIONS_KEPT:
-                _MOTIONS.popitem(last=False)
-    return motion, notes
+        content = Path(path).read_bytes()
+    except OSError:          # read_columns says what is wrong with the file
+        return _measured_motion(path, columns, **args)
+    motion, notes = MOTIONS.get(
+        inputs_key(str(path), hashlib.sha256(content).digest(), columns,
+            *(np.asarray(v, dtype=float) if k in ("position0", "euler0", "offset") else v
+              for k, v in args.items())),
+        lambda: _measured_motion(path, columns, **args))
+    return motion, copy.deepcopy(notes)
 
 
 def _measured_motion(path: Path, columns: dict, *, axes: str, time_offset: float,

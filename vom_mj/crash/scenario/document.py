@@ -18,7 +18,7 @@ from ...occupant import parameters as params_stage
 from ...occupant import units as occ_units
 from ...occupant.units import ParameterError
 from .excitations import EXCITATIONS
-from .memo import _CACHE_LOCK, _OCCUPANTS
+from .memo import OCCUPANTS
 from .settings import CAMERAS, TOP_KEYS, _apply, _flatten, _set_path, resolve, step_mode
 from .values import ScenarioError, _bytes, _positive, _show_s
 
@@ -63,10 +63,7 @@ def occupant_for(doc: dict, base: Path | None, where: str,
         source = occ_files.owner(f"parameters.{key}", origins, f"{where}: [parameters]")
         _set_path(source, odoc, key, value)
         blame[key] = source
-    key = pickle.dumps(odoc)
-    with _CACHE_LOCK:
-        packed = _OCCUPANTS.get(key)
-    if packed is None:
+    def build() -> bytes:
         try:
             occ = params_stage.occupant_from_dict(odoc, source=str(path), origins=blame)
         except ParameterError as exc:
@@ -74,12 +71,10 @@ def occupant_for(doc: dict, base: Path | None, where: str,
             if not text.startswith(("--set", where)):
                 text += f" (the occupant of {where})"
             raise ScenarioError(text) from None
-        packed = pickle.dumps(occ)
-        with _CACHE_LOCK:
-            if len(_OCCUPANTS) > 256:
-                _OCCUPANTS.clear()
-            _OCCUPANTS[key] = packed
-    return pickle.loads(packed)  # each caller its own copy (20x faster than deepcopy)
+        return pickle.dumps(occ)
+
+    # each caller its own copy (unpickling is 20x faster than deepcopy)
+    return pickle.loads(OCCUPANTS.get(pickle.dumps(odoc), build))
 
 
 @dataclass

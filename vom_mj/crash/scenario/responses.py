@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import itertools
 import math
-import threading
-from collections import OrderedDict
 
 import numpy as np
 
+from ...occupant.kept import Kept, inputs_key
 from .values import ScenarioError
 
 
@@ -218,8 +217,7 @@ def car_yaw(acc1: float, t_r: float, acc2: float):
     return psi, rate, accel, t_max
 
 
-_BELT_LAGS: OrderedDict[tuple, tuple] = OrderedDict()
-_BELT_LAGS_LOCK = threading.Lock()
+BELT_LAGS = Kept(16)     # belt_lag's integrations by their numbers
 
 
 def belt_lag(acc1: float, t_r: float, acc2: float, w: float, zeta: float, horizon: float):
@@ -229,18 +227,12 @@ def belt_lag(acc1: float, t_r: float, acc2: float, w: float, zeta: float, horizo
     q'') callables and the car's (psi, psi', psi'', t_max). The last 16 are kept by their
     numbers (the callables are pure functions of t): every case of a sweep over the occupant
     integrates the same one (~14 ms)."""
-    key = tuple(float(v) for v in (acc1, t_r, acc2, w, zeta, horizon))
-    with _BELT_LAGS_LOCK:
-        hit = _BELT_LAGS.get(key)
-        if hit is not None:
-            _BELT_LAGS.move_to_end(key)
-            return hit
-    car = car_yaw(acc1, t_r, acc2)
-    psi_c, rate_c, _, t_max = car
-    torso = _segments(lambda t, y, yd: w * w * (psi_c(t) - y) + 2 * zeta * w * (rate_c(t) - yd),
-                      [t_r, t_max], horizon)
-    with _BELT_LAGS_LOCK:
-        _BELT_LAGS[key] = (torso, car)
-        while len(_BELT_LAGS) > 16:
-            _BELT_LAGS.popitem(last=False)
-    return torso, car
+    def make():
+        car = car_yaw(acc1, t_r, acc2)
+        psi_c, rate_c, _, t_max = car
+        torso = _segments(lambda t, y, yd: w * w * (psi_c(t) - y)
+                          + 2 * zeta * w * (rate_c(t) - yd), [t_r, t_max], horizon)
+        return torso, car
+
+    numbers = (acc1, t_r, acc2, w, zeta, horizon)
+    return BELT_LAGS.get(inputs_key(*(float(v) for v in numbers)), make)
