@@ -125,3 +125,40 @@ def test_energy_and_momentum_against_body_jacobians(occ, root, root_joint):
     mv = np.zeros(m.nv)
     mujoco.mj_mulM(m, d, mv, d.qvel)
     assert got["kinetic"] == pytest.approx(0.5 * d.qvel @ mv, rel=1e-14)
+
+
+def test_structure_keys_what_a_compiled_model_depends_on(occ):
+    """occupant.geometry.structure: equal for occupants that differ only in laws (stops,
+    elastic coefficients, inactive-to-inactive muscle changes, the neck's Kelvin element), and
+    different for any change a compiled model or a kinematic result reads (an element's
+    length, a mass, gravity, a neutral frame, the neck's rest length, a muscle made active).
+    Compiled models and kinematic memos (model.mjcf.kinematic_model, the excitations' centres,
+    frontal_rates) are kept by it."""
+    import copy
+    import dataclasses
+    import pickle
+
+    from vom_mj.occupant.geometry import structure
+
+    def same(a, b) -> bool:
+        return pickle.dumps(structure(a)) == pickle.dumps(structure(b))
+
+    laws = copy.deepcopy(occ)
+    laws.nt.stop_front *= 1.1
+    laws.nh.elastic_bending_k = [2 * k for k in laws.nh.elastic_bending_k]
+    laws.joints[0].stop_twist_k = [3 * k for k in laws.joints[0].stop_twist_k]
+    laws.neck.k = [2 * k for k in laws.neck.k]
+    assert same(occ, laws)
+    changes = []
+    for edit in (lambda o: setattr(o.elements[1], "length", o.elements[1].length * 1.01),
+                 lambda o: setattr(o.head, "mass", o.head.mass * 1.01),
+                 lambda o: setattr(o, "gravity_on", not o.gravity_on),
+                 lambda o: setattr(o.joints[0], "neutral", (0.0, 0.1, 0.0)),
+                 lambda o: setattr(o.neck, "l_eq", o.neck.l_eq * 1.01),
+                 lambda o: setattr(o.nt, "muscle_bending",
+                                   dataclasses.replace(o.nt.muscle_bending, a1=1.0, level=5.0))):
+        o = copy.deepcopy(occ)
+        edit(o)
+        changes.append(same(occ, o))
+    assert not any(changes), changes
+    assert model.kinematic_model(laws) is model.kinematic_model(occ)

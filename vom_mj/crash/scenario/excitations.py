@@ -13,6 +13,7 @@ carries the reference posture in `references`).
 
 from __future__ import annotations
 
+import copy
 import math
 from pathlib import Path
 
@@ -20,6 +21,8 @@ import numpy as np
 
 from ...laws import kinematics as kin
 from ...model import mjcf as model_stage
+from ...occupant.geometry import structure
+from ...occupant.kept import Kept, inputs_key
 from ...sim import comparison as cmp
 from ...sim import equilibrium as equilibrium_stage
 from ...sim import initial as initial_stage
@@ -56,15 +59,24 @@ def _comparison_posture(coords: dict, neck=None, neck_rates=None):
     return cmp.ComparisonPosture(torso, rates, neck, neck_rates)
 
 
+CENTRES = Kept(64, copy=np.copy)          # _centre's positions by structure and posture
+HIP_IMPACTS = Kept(16, copy=copy.deepcopy)  # comparison_hip_impact's results by their inputs
+FRONTAL_POSTURES = Kept(16, copy=copy.deepcopy)  # pitch_rebound's frontal_rates postures
+
+
 def _centre(occ, posture, element: int) -> np.ndarray:
-    """Bowman inertial position (m) of an element's mass centre in a posture."""
+    """Bowman inertial position (m) of an element's mass centre in a posture (kept by the
+    occupant's structure and the posture: kinematics alone)."""
     import mujoco
 
-    m = model_stage.kinematic_model(occ)
-    d = mujoco.MjData(m)
-    state_stage.apply(m, d, occ, posture)
-    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"element{element}")
-    return kin.C @ d.xpos[body]
+    def place() -> np.ndarray:
+        m = model_stage.kinematic_model(occ)
+        d = mujoco.MjData(m)
+        state_stage.apply(m, d, occ, posture)
+        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"element{element}")
+        return kin.C @ d.xpos[body]
+
+    return CENTRES.get(inputs_key(structure(occ), posture, int(element)), place)
 
 
 def _relative_head(posture) -> np.ndarray:
@@ -175,8 +187,10 @@ def excite_pitch_rebound(scn, table: dict, posture) -> Drive:
                   lambda t: arm * np.sin(q(t)) * qd(t),
                   lambda t: arm * np.cos(q(t)) * qd(t) ** 2 + arm * np.sin(q(t)) * qa(t))
     comp = {"x": cx, "y": float(chest[1]), "z": cz, "yaw": 0.0, "pitch": pitch, "roll": 0.0}
-    vom_posture = initial_stage.frontal_rates(occ, posture, v0, rate0,
-                                              stopped=f"element{hip_index}")
+    vom_posture = FRONTAL_POSTURES.get(   # kinematics alone: kept by structure and posture
+        inputs_key(structure(occ), posture, v0, rate0, hip_index),
+        lambda: initial_stage.frontal_rates(occ, posture, v0, rate0,
+                                            stopped=f"element{hip_index}"))
     notes.update(rate0_rad_s=rate0, omega_rad_s=w, zeta=zeta, peak_time_s=t_peak,
                  peak_pitch_rad=float(q(t_peak)))
     return Drive(element, {"pitch": pitch}, comp, vom_posture,
@@ -186,17 +200,21 @@ def excite_pitch_rebound(scn, table: dict, posture) -> Drive:
 
 def comparison_hip_impact(p: cmp.ComparisonParams, v0: float, arm: float):
     """The comparison model moving forward at v0, its hip (a point `arm` below the torso mass
-    centre) stopped at once (vom_mj.sim.impact): torso pitch rate and head relative rates after."""
+    centre) stopped at once (vom_mj.sim.impact): torso pitch rate and head relative rates after
+    (kept by the comparison parameters, v0 and arm: a sweep over VOM's muscles repeats it)."""
     from ...sim import impact
 
-    sim = cmp.ComparisonSimulation(p)
-    lay = sim.laws.layout
-    sim.d.qvel[lay.root_dof["x"]] = v0
-    hit = impact.stop_point(sim.m, sim.d, ("element1", (0.0, 0.0, arm)), "xyz")
-    rate = float(sim.d.qvel[lay.root_dof["pitch"]])
-    neck = np.array([sim.d.qvel[k] for k in lay.neck_dof])
-    return rate, neck, {"impact_energy_lost_J": hit.energy_lost,
-                        "impulse_N_s": hit.impulse.tolist()}
+    def stop():
+        sim = cmp.ComparisonSimulation(p)
+        lay = sim.laws.layout
+        sim.d.qvel[lay.root_dof["x"]] = v0
+        hit = impact.stop_point(sim.m, sim.d, ("element1", (0.0, 0.0, arm)), "xyz")
+        rate = float(sim.d.qvel[lay.root_dof["pitch"]])
+        neck = np.array([sim.d.qvel[k] for k in lay.neck_dof])
+        return rate, neck, {"impact_energy_lost_J": hit.energy_lost,
+                            "impulse_N_s": hit.impulse.tolist()}
+
+    return HIP_IMPACTS.get(inputs_key(p, float(v0), float(arm)), stop)
 
 
 def excite_lateral_pulse(scn, table: dict, posture) -> Drive:
