@@ -4,6 +4,8 @@ standard says of identical, shifted and offset signals."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import peer_rating
 import pytest
@@ -132,6 +134,69 @@ def test_dtw_path_is_a_warping_path_inside_its_band():
     steps = np.column_stack([np.diff(i), np.diff(j)])
     assert set(map(tuple, steps)) <= {(1, 0), (0, 1), (1, 1)}
     assert np.max(np.abs(i - j)) <= np.ceil(0.1 * 400) - 1
+
+
+def _phase_shift_every_shift(ref, cmp, eps_p=rating.ISO18571.eps_p):
+    """The standard's search written plainly: np.corrcoef at every shift, first best kept."""
+    def corr(a, b):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return float(np.corrcoef(a, b)[0][-1])
+
+    n = len(cmp)
+    best, shift = corr(ref, cmp), 0
+    for k in range(1, int(math.floor(n * round(eps_p, 2)) + 1)):
+        for s, (a, b) in ((k, (ref[:-k], cmp[k:])), (-k, (ref[k:], cmp[:-k]))):
+            r = corr(a, b)
+            if r > best:
+                best, shift = r, s
+    return shift, best
+
+
+def _dtw_full_matrix(x, y, window=0.1):
+    """DTW on the whole n x n matrix (inf outside the band), backtracked as dtw_path says."""
+    n = len(x)
+    w = max(math.ceil(window * n) - 1, 0)
+    d = np.full((n + 1, n + 1), np.inf)
+    d[0, 0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(max(1, i - w), min(n, i + w) + 1):
+            d[i, j] = (x[i - 1] - y[j - 1]) ** 2 + min(d[i - 1, j], d[i, j - 1], d[i - 1, j - 1])
+    i = j = n
+    path = [(i - 1, j - 1)]
+    while i > 1 or j > 1:
+        c = (d[i - 1, j] if i > 1 else np.inf, d[i, j - 1] if j > 1 else np.inf,
+             d[i - 1, j - 1] if i > 1 and j > 1 else np.inf)
+        pick = min(range(3), key=lambda q: (c[q], q))
+        i, j = (i - 1, j) if pick == 0 else (i, j - 1) if pick == 1 else (i - 1, j - 1)
+        path.append((i - 1, j - 1))
+    idx = np.array(path[::-1])
+    return idx[:, 0], idx[:, 1]
+
+
+def test_phase_shift_and_dtw_are_the_plain_searches():
+    """phase_shift (estimates, then np.corrcoef near the best) and dtw_path (by anti-diagonal)
+    give the answers of the plain searches: every shift by np.corrcoef, the whole DTW matrix;
+    on smooth, noisy, offset, quantised (ties) and constant signals."""
+    rng = np.random.default_rng(5)
+    for n in (3, 12, 60, 250):
+        t = np.linspace(0.0, 1.0, n)
+        for kind in range(5):
+            x = np.sin(7 * t + rng.uniform()) + 0.05 * rng.standard_normal(n) + rng.uniform(-40, 40)
+            y = np.sin(7 * t * rng.uniform(0.8, 1.2) + 0.3) + 0.05 * rng.standard_normal(n)
+            if kind == 1:
+                y = np.round(x, 1)
+            elif kind == 2:
+                y = np.full(n, 2.0)
+            elif kind == 3:
+                x, y = np.round(x), np.round(y)
+            elif kind == 4:                          # exact ties at every even shift
+                x = y = np.arange(n) % 2.0
+            got, want = rating.phase_shift(x, y), _phase_shift_every_shift(x, y)
+            assert got[0] == want[0] and (got[1] == want[1] or (got[1] != got[1]
+                                                                and want[1] != want[1]))
+            for window in (0.1, 0.3):
+                for a, b in zip(rating.dtw_path(x, y, window), _dtw_full_matrix(x, y, window)):
+                    np.testing.assert_array_equal(a, b)
 
 
 def test_resampling_rules():

@@ -140,18 +140,53 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float:
 
 def phase_shift(ref: np.ndarray, cmp: np.ndarray, p: Parameters = ISO18571) -> tuple[int, float]:
     """(n_eps, rho): the shift of the comparison (in samples, > 0 when it must move earlier,
-    i.e. it lags) with the largest correlation within eps_p N, and that correlation."""
+    i.e. it lags) with the largest correlation within eps_p N, and that correlation; ties go
+    to the first in the order 0, 1, -1, 2, -2, ...
+
+    Every shift's correlation is first estimated at once from prefix sums and one
+    cross-correlation (means removed first); np.corrcoef then decides among the shifts within
+    1e-8 of the best estimate (and any whose estimate is not finite), in that order, so the
+    answer is that of trying every shift with np.corrcoef (~0.1 s a channel): the estimates
+    err far below that margin."""
     n = len(cmp)
     steps = int(math.floor(n * round(p.eps_p, 2)) + 1)
+    order = [0] + [s for k in range(1, steps) for s in (k, -k)]
+    a = np.asarray(ref, dtype=float) - np.mean(ref)
+    b = np.asarray(cmp, dtype=float) - np.mean(cmp)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        estimate = _shift_correlations(a, b, np.array(order))
+    finite = np.isfinite(estimate)
     best, shift = _corr(ref, cmp), 0
-    for k in range(1, steps):
-        left = _corr(ref[:-k], cmp[k:])
-        if left > best:
-            best, shift = left, k
-        right = _corr(ref[k:], cmp[:-k])
-        if right > best:
-            best, shift = right, -k
+    if math.isnan(best):        # NaN at no shift: no shift is better, as the loop found
+        return shift, best
+    top = estimate[finite].max() if np.any(finite) else -math.inf
+    # the shifts near the best estimate, and those whose estimate failed (asked exactly)
+    near = set(np.array(order)[~finite | (estimate >= top - 1e-8)].tolist())
+    for s in order[1:]:
+        if s in near:
+            r = _corr(*_shifted(ref, cmp, s))
+            if r > best:
+                best, shift = r, s
     return shift, best
+
+
+def _shift_correlations(a: np.ndarray, b: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+    """Pearson correlation of the overlaps _shifted(a, b, s) for every shift s, from raw
+    moments: prefix sums of a, a^2, b, b^2 and the cross-correlation of a and b."""
+    n = len(a)
+    pa, pa2 = np.concatenate([[0.0], np.cumsum(a)]), np.concatenate([[0.0], np.cumsum(a * a)])
+    pb, pb2 = np.concatenate([[0.0], np.cumsum(b)]), np.concatenate([[0.0], np.cumsum(b * b)])
+    xc = np.correlate(b, a, mode="full")      # xc[n - 1 + s] = sum_i a[i] b[i + s]
+    k = np.abs(shifts)
+    m = n - k
+    # s > 0: a[:n-k] with b[k:]; s < 0: a[k:] with b[:n-k]
+    a_lo, a_hi = np.where(shifts >= 0, 0, k), np.where(shifts >= 0, n - k, n)
+    b_lo, b_hi = np.where(shifts >= 0, k, 0), np.where(shifts >= 0, n, n - k)
+    sa, sa2 = pa[a_hi] - pa[a_lo], pa2[a_hi] - pa2[a_lo]
+    sb, sb2 = pb[b_hi] - pb[b_lo], pb2[b_hi] - pb2[b_lo]
+    sab = xc[n - 1 + shifts]
+    cov = sab - sa * sb / m
+    return cov / np.sqrt((sa2 - sa * sa / m) * (sb2 - sb * sb / m))
 
 
 def _shifted(ref: np.ndarray, cmp: np.ndarray, shift: int) -> tuple[np.ndarray, np.ndarray]:
@@ -182,29 +217,30 @@ def dtw_path(x: np.ndarray, y: np.ndarray, window: float = 0.1) -> tuple[np.ndar
     if len(y) != n:
         raise ValueError("DTW here aligns signals of equal length")
     w = max(math.ceil(window * n) - 1, 0)
-    # band storage with guards: B[i + 1, (j - i + w) + 1] = D[i, j]; inf outside the band
-    band = np.full((n + 1, 2 * w + 3), np.inf)
-    band[1, w + 1] = (x[0] - y[0]) ** 2
-    for d in range(1, 2 * n - 1):
-        lo = max(0, d - n + 1, (d - w + 1) // 2)
-        hi = min(n - 1, d, (d + w) // 2)
-        if lo > hi:
-            continue
-        i = np.arange(lo, hi + 1)
-        j = d - i
-        k = j - i + w + 1
-        up = band[i, k + 1]          # D[i-1, j]
-        left = band[i + 1, k - 1]    # D[i, j-1]
-        diag = band[i, k]            # D[i-1, j-1]
-        best = np.minimum(np.minimum(up, left), diag)
-        band[i + 1, k] = np.where(np.isfinite(best), (x[i] - y[j]) ** 2 + best, np.inf)
-    if not np.isfinite(band[n, w + 1]):
+    # D by anti-diagonal: A[d + 2, k + w + 1] = D[i, j] with d = i + j, k = j - i, so that
+    # D[i-1, j], D[i, j-1], D[i-1, j-1] of a whole anti-diagonal are three slices of the two
+    # rows before it (one pass of ~2n slice operations instead of per-cell index arrays; the
+    # same sums and minima, so the same numbers). Cells outside the band or of the other
+    # parity, two guard rows and two guard columns hold inf.
+    cost = np.full((2 * n + 1, 2 * w + 3), np.inf)
+    ii = np.arange(n)[:, None]
+    kk = np.arange(-w, w + 1)[None, :]
+    jj = ii + kk
+    inside = (jj >= 0) & (jj < n)
+    i_in, j_in = np.broadcast_to(ii, jj.shape)[inside], jj[inside]
+    cost[i_in + j_in + 2, (kk + w + 1 + 0 * ii)[inside]] = (x[i_in] - y[j_in]) ** 2
+    a = np.full_like(cost, np.inf)
+    a[2] = cost[2]                                   # D[0, 0]: the only cell with d = 0
+    for r in range(3, 2 * n + 1):
+        a[r, 1:-1] = cost[r, 1:-1] + np.minimum(np.minimum(a[r - 1, 2:], a[r - 1, :-2]),
+                                                a[r - 2, 1:-1])
+    if not np.isfinite(a[2 * n, w + 1]):
         raise ValueError("no alignment path found")
 
     def at(i: int, j: int) -> float:
         if i < 0 or j < 0 or abs(j - i) > w:
             return math.inf
-        return band[i + 1, j - i + w + 1]
+        return a[i + j + 2, j - i + w + 1]
 
     i = j = n - 1
     path = [(i, j)]
