@@ -80,23 +80,26 @@ _UNIT_TAG = {"g": "g", "rad/s": "rad_s", "rad/s^2": "rad_s2", "N": "N", "N*m": "
 # ---------------------------------------------------------------------------------------------
 # Kinematics at every step (SI)
 
-def upper_neck_loads(m: mujoco.MjModel, d: mujoco.MjData, head: int, nh: np.ndarray,
+def upper_neck_loads(mass: float, inertia: np.ndarray, rot: np.ndarray, w: np.ndarray,
+                     com: np.ndarray, nh: np.ndarray,
                      acc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Neck force on the head and its moment about N-H (MuJoCo world components, N and N m)
-    by Newton-Euler, from the head's spatial acceleration `acc` (mj_objectAcceleration at the
-    mass centre: angular, then linear less gravity) and N-H's world position `nh`."""
-    mass = m.body_mass[head]
-    rot = d.ximat[head].reshape(3, 3)
-    inertia = rot @ np.diag(m.body_inertia[head]) @ rot.T
-    w = d.cvel[head, :3].copy()
-    force = mass * acc[3:]
-    m_cg = inertia @ acc[:3] + np.cross(w, inertia @ w)
-    return force, m_cg - np.cross(nh - d.xipos[head], force)
+    by Newton-Euler, at every row: the head's mass and principal inertia (3,), its inertial
+    frame `rot` (k, 3, 3: ximat), angular velocity `w` (k, 3: cvel), mass centre `com` (k, 3),
+    N-H's world position `nh` (k, 3) and its spatial acceleration `acc` (k, 6:
+    mj_objectAcceleration at the mass centre, angular then linear, less gravity)."""
+    def inertia_times(v):    # R diag(I) R^T v, row by row
+        return np.einsum("kij,kj->ki", rot, inertia * np.einsum("kji,kj->ki", rot, v))
+
+    force = mass * acc[:, 3:]
+    m_cg = inertia_times(acc[:, :3]) + np.cross(w, inertia_times(w))
+    return force, m_cg - np.cross(nh - com, force)
 
 
 def raw_kinematics(sim, traj) -> dict[str, np.ndarray]:
     """Unfiltered channels at every recorded step, SI, J211 axes: time; head_acc, head_acc_lab,
-    head_av, head_aa, neck_force, neck_moment, t1_acc, t1_av, each (steps, 3)."""
+    head_av, head_aa, neck_force, neck_moment, t1_acc, t1_av, each (steps, 3). MuJoCo's
+    accelerations and velocities are read row by row; the algebra runs on all rows at once."""
     m, d = sim.m, sim.d
     head = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "head")
     chest = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "element1")
@@ -104,9 +107,10 @@ def raw_kinematics(sim, traj) -> dict[str, np.ndarray]:
     nt_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "nt")
     g = np.asarray(m.opt.gravity, dtype=float)
     k = len(traj.time)
-    out = {key: np.zeros((k, 3)) for key in ("head_acc", "head_acc_lab", "head_av", "head_aa",
-                                             "neck_force", "neck_moment", "t1_acc", "t1_av")}
-    acc, vel = np.zeros(6), np.zeros(6)
+    rows = {key: np.zeros((k,) + shape) for key, shape in (
+        ("head_xmat", (9,)), ("chest_xmat", (9,)), ("head_ximat", (9,)), ("head_w", (3,)),
+        ("head_com", (3,)), ("nh", (3,)), ("head_acc", (6,)), ("head_vel", (6,)),
+        ("nt_acc", (6,)), ("chest_vel", (6,)))}
     saved = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time)
     try:
         with sim.installed():
@@ -114,26 +118,36 @@ def raw_kinematics(sim, traj) -> dict[str, np.ndarray]:
                 sim.set_state(traj.qpos[s], traj.qvel[s], traj.act[s], traj.time[s])
                 mujoco.mj_forward(m, d)
                 mujoco.mj_rnePostConstraint(m, d)
-                h = kin.bowman_axes(d.xmat[head])
-                c = kin.bowman_axes(d.xmat[chest])
-                mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_BODY, head, acc, 0)
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, head, vel, 0)
-                a = acc[3:] + g
-                out["head_acc"][s] = h @ a
-                out["head_acc_lab"][s] = kin.C @ a
-                out["head_av"][s] = h @ vel[:3]
-                out["head_aa"][s] = h @ acc[:3]
-                force, moment = upper_neck_loads(m, d, head, d.site_xpos[nh_site].copy(), acc)
-                out["neck_force"][s] = h @ force
-                out["neck_moment"][s] = h @ moment
-                mujoco.mj_objectAcceleration(m, d, mujoco.mjtObj.mjOBJ_SITE, nt_site, acc, 0)
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, chest, vel, 0)
-                out["t1_acc"][s] = c @ (acc[3:] + g)
-                out["t1_av"][s] = c @ vel[:3]
+                rows["head_xmat"][s], rows["chest_xmat"][s] = d.xmat[head], d.xmat[chest]
+                rows["head_ximat"][s], rows["head_w"][s] = d.ximat[head], d.cvel[head, :3]
+                rows["head_com"][s], rows["nh"][s] = d.xipos[head], d.site_xpos[nh_site]
+                for obj, oid, key, fn in (
+                        (mujoco.mjtObj.mjOBJ_BODY, head, "head_acc", mujoco.mj_objectAcceleration),
+                        (mujoco.mjtObj.mjOBJ_BODY, head, "head_vel", mujoco.mj_objectVelocity),
+                        (mujoco.mjtObj.mjOBJ_SITE, nt_site, "nt_acc", mujoco.mj_objectAcceleration),
+                        (mujoco.mjtObj.mjOBJ_BODY, chest, "chest_vel", mujoco.mj_objectVelocity)):
+                    fn(m, d, obj, oid, rows[key][s], 0)
     finally:
         sim.set_state(*saved)
-    out["time"] = np.asarray(traj.time, dtype=float).copy()
-    return out
+
+    def axes(xmat):           # kinematics.bowman_axes of every row: (R C)^T
+        return np.swapaxes(xmat.reshape(-1, 3, 3) @ kin.C, -1, -2)
+
+    def along(a, v):          # a @ v row by row
+        return np.einsum("kij,kj->ki", a, v)
+
+    h, c = axes(rows["head_xmat"]), axes(rows["chest_xmat"])
+    acc = rows["head_acc"]
+    lin = acc[:, 3:] + g
+    force, moment = upper_neck_loads(m.body_mass[head], m.body_inertia[head],
+                                     rows["head_ximat"].reshape(-1, 3, 3), rows["head_w"],
+                                     rows["head_com"], rows["nh"], acc)
+    return {"head_acc": along(h, lin), "head_acc_lab": lin @ kin.C.T,
+            "head_av": along(h, rows["head_vel"][:, :3]), "head_aa": along(h, acc[:, :3]),
+            "neck_force": along(h, force), "neck_moment": along(h, moment),
+            "t1_acc": along(c, rows["nt_acc"][:, 3:] + g),
+            "t1_av": along(c, rows["chest_vel"][:, :3]),
+            "time": np.asarray(traj.time, dtype=float).copy()}
 
 
 # ---------------------------------------------------------------------------------------------
