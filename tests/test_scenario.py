@@ -131,6 +131,45 @@ def test_belt_lags_are_kept_by_their_numbers():
     assert np.abs(other[0](t) - torso[0](t)).max() > 1e-4      # less damping: another lag
 
 
+def test_frontal_set_up_is_kept_by_structure_and_posture(monkeypatch):
+    """The frontal excitation's kept steps (the element centres, frontal_rates' start rates,
+    the comparison model's hip impact) give a case with other muscle levels the drive a cold
+    computation gives, without computing them again, and hand out copies; another speed or
+    geometry computes them anew."""
+    import pickle
+
+    from vom_mj.crash.scenario import excitations as ex
+    from vom_mj.occupant.kept import Kept
+    from vom_mj.sim import initial as initial_stage
+
+    for name in ("CENTRES", "HIP_IMPACTS", "FRONTAL_POSTURES"):
+        monkeypatch.setattr(ex, name, Kept(16, copy=getattr(ex, name).copy))
+    calls = []
+    real = initial_stage.frontal_rates
+    monkeypatch.setattr(initial_stage, "frontal_rates",
+                        lambda *a, **k: calls.append(a) or real(*a, **k))
+
+    def drive(*sets):
+        scn = S.load("frontal", ["comparison=false", *sets])
+        table = scn.doc["excitation"]
+        posture = initial_stage.posture_from_spec(scn.occupant, scn.doc.get("initial", {}))
+        return ex.EXCITATIONS[table["kind"]](scn, table, posture)
+
+    def same(a, b):
+        return pickle.dumps((a.posture, a.notes)) == pickle.dumps((b.posture, b.notes))
+
+    cold = drive('neck.nt.muscle_bending.level="9 ft*lbf"')
+    assert len(calls) == 1
+    base = drive()                              # other muscles: kept, not computed again
+    assert len(calls) == 1 and same(base, cold)
+    base.posture.euler_rates[:] = 99.0          # the caller's copy
+    assert same(drive(), cold)
+    drive('excitation.v0="20 mph"')             # another speed: computed anew
+    assert len(calls) == 2
+    longer = drive('parameters.element[1].length="12 in"')
+    assert len(calls) == 3 and not same(longer, cold)
+
+
 def test_lateral_pulse_speed_change_and_roll_peak():
     prep = S.prepare(S.load("side"))
     y = prep.drive.vom["y"]

@@ -124,11 +124,13 @@ BLOCK_LAWS = ("stop_front", "stop_back", "stop_side", "stop_twist", "ramp",
 NECK_LAWS = ("k", "c", "muscle")
 
 
-def structure(occ: Occupant) -> tuple:
+def structure(occ: Occupant, actuators: bool = True) -> tuple:
     """What a compiled model of the occupant depends on: the occupant with every law-only
     field (BLOCK_LAWS, NECK_LAWS) blanked, and the names of its active Maxwell elements (their
     actuators). Any other field, known or added later, stays in: equal structures compile to
-    the same model. Picklable (the model caches key on its pickle)."""
+    the same model. Picklable (the model caches key on its pickle). actuators=False leaves
+    the Maxwell elements out: what kinematics alone depend on (the memos of centres and
+    start rates)."""
     import copy
 
     def blank(obj, fields):
@@ -141,7 +143,7 @@ def structure(occ: Occupant) -> tuple:
     bare.joints = [blank(j, BLOCK_LAWS) for j in occ.joints]
     bare.nt, bare.nh, bare.ht = (blank(b, BLOCK_LAWS) for b in (occ.nt, occ.nh, occ.ht))
     bare.neck = blank(occ.neck, NECK_LAWS)
-    return bare, tuple(name for name, _ in muscle_elements(occ))
+    return bare, (tuple(name for name, _ in muscle_elements(occ)) if actuators else None)
 
 
 def without_muscles(occ: Occupant) -> Occupant:

@@ -76,7 +76,8 @@ def _centre(occ, posture, element: int) -> np.ndarray:
         body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"element{element}")
         return kin.C @ d.xpos[body]
 
-    return CENTRES.get(inputs_key(structure(occ), posture, int(element)), place)
+    return CENTRES.get(inputs_key(structure(occ, actuators=False), posture, int(element)),
+                       place)
 
 
 def _relative_head(posture) -> np.ndarray:
@@ -188,7 +189,7 @@ def excite_pitch_rebound(scn, table: dict, posture) -> Drive:
                   lambda t: arm * np.cos(q(t)) * qd(t) ** 2 + arm * np.sin(q(t)) * qa(t))
     comp = {"x": cx, "y": float(chest[1]), "z": cz, "yaw": 0.0, "pitch": pitch, "roll": 0.0}
     vom_posture = FRONTAL_POSTURES.get(   # kinematics alone: kept by structure and posture
-        inputs_key(structure(occ), posture, v0, rate0, hip_index),
+        inputs_key(structure(occ, actuators=False), posture, v0, rate0, hip_index),
         lambda: initial_stage.frontal_rates(occ, posture, v0, rate0,
                                             stopped=f"element{hip_index}"))
     notes.update(rate0_rad_s=rate0, omega_rad_s=w, zeta=zeta, peak_time_s=t_peak,
