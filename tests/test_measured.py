@@ -238,7 +238,7 @@ def test_rest_solutions_are_kept_by_their_inputs(monkeypatch):
 def test_measured_motions_are_kept_by_their_inputs(tmp_path, monkeypatch):
     """measured_motion hands out the motion it built for the same inputs (a copy of its
     notes), and builds anew when the file's bytes or an input change; a motion's remembered
-    samplings (two grids, one short array) give the numbers a fresh motion computes."""
+    samplings (the last three) give the numbers a fresh motion computes."""
     monkeypatch.setattr(measured, "MOTIONS", Kept(4))
     t = np.arange(0.0, 100.01, 0.5)
     path = tmp_path / "m.csv"
@@ -256,7 +256,7 @@ def test_measured_motions_are_kept_by_their_inputs(tmp_path, monkeypatch):
     steps = np.sort(np.random.default_rng(3).uniform(0.0, 0.06, 700))
     for times in (grid, steps, np.array([0.0]), grid, np.array([0.01]), steps, grid):
         got, want = first.evaluate(times), fresh.evaluate(times)
-        fresh._last, fresh._small = (), ()      # the reference computes every time
+        fresh._sampled.clear()                  # the reference computes every time
         for name in want:
             for a, b in zip(got[name], want[name]):
                 assert np.array_equal(a, b), name

@@ -15,6 +15,7 @@ Units: m; Bowman's axes (x forward, y right, z down).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,15 +125,9 @@ BLOCK_LAWS = ("stop_front", "stop_back", "stop_side", "stop_twist", "ramp",
 NECK_LAWS = ("k", "c", "muscle")
 
 
-def structure(occ: Occupant, actuators: bool = True) -> tuple:
-    """What a compiled model of the occupant depends on: the occupant with every law-only
-    field (BLOCK_LAWS, NECK_LAWS) blanked, and the names of its active Maxwell elements (their
-    actuators). Any other field, known or added later, stays in: equal structures compile to
-    the same model. Picklable (the model caches key on its pickle). actuators=False leaves
-    the Maxwell elements out: what kinematics alone depend on (the memos of centres and
-    start rates)."""
-    import copy
-
+def _blanked(occ: Occupant, block_fields: tuple, neck_fields: tuple) -> Occupant:
+    """A shallow copy of the occupant with `block_fields` of every joint block (torso joints,
+    N-T, N-H, H-T) and `neck_fields` of the neck length set to None: a memo key's occupant."""
     def blank(obj, fields):
         out = copy.copy(obj)
         for f in fields:
@@ -140,9 +135,20 @@ def structure(occ: Occupant, actuators: bool = True) -> tuple:
         return out
 
     bare = copy.copy(occ)
-    bare.joints = [blank(j, BLOCK_LAWS) for j in occ.joints]
-    bare.nt, bare.nh, bare.ht = (blank(b, BLOCK_LAWS) for b in (occ.nt, occ.nh, occ.ht))
-    bare.neck = blank(occ.neck, NECK_LAWS)
+    bare.joints = [blank(j, block_fields) for j in occ.joints]
+    bare.nt, bare.nh, bare.ht = (blank(b, block_fields) for b in (occ.nt, occ.nh, occ.ht))
+    bare.neck = blank(occ.neck, neck_fields)
+    return bare
+
+
+def structure(occ: Occupant, actuators: bool = True) -> tuple:
+    """What a compiled model of the occupant depends on: the occupant with every law-only
+    field (BLOCK_LAWS, NECK_LAWS) blanked, and the names of its active Maxwell elements (their
+    actuators). Any other field, known or added later, stays in: equal structures compile to
+    the same model. Picklable (the model caches key on its pickle). actuators=False leaves
+    the Maxwell elements out: what kinematics alone depend on (the memos of centres and
+    start rates)."""
+    bare = _blanked(occ, BLOCK_LAWS, NECK_LAWS)
     return bare, (tuple(name for name, _ in muscle_elements(occ)) if actuators else None)
 
 
@@ -150,16 +156,4 @@ def without_muscles(occ: Occupant) -> Occupant:
     """A shallow copy of the occupant with its Maxwell elements' fields set to None, for the
     keys of memos whose values do not depend on them (statics: the muscles start at zero force
     and load nothing at rest). Not an occupant to build or run."""
-    import copy
-
-    def bare(block):
-        out = copy.copy(block)
-        out.muscle_bending = out.muscle_twist = None
-        return out
-
-    out = copy.copy(occ)
-    out.joints = [bare(j) for j in occ.joints]
-    out.nt, out.nh, out.ht = (bare(b) for b in (occ.nt, occ.nh, occ.ht))
-    out.neck = copy.copy(occ.neck)
-    out.neck.muscle = None
-    return out
+    return _blanked(occ, ("muscle_bending", "muscle_twist"), ("muscle",))

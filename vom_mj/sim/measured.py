@@ -281,20 +281,16 @@ class RigidMotion:
         self.t_start = max([p.t_start for p in pieces], default=-math.inf)
         self.t_end = min([p.t_end for p in pieces], default=math.inf)
         self.where = where
-        # the last two time arrays (of 64 or more) evaluated and their values, and the last
-        # shorter one, replaced whole (threads share a motion that measured_motion kept): a
-        # sweep's cases sample the same knots, and check their steps in between
-        self._last: tuple = ()
-        self._small: tuple = ()
+        # the last three time arrays evaluated and their values (threads share a motion that
+        # measured_motion kept): a sweep's cases sample the same knots, check their steps in
+        # between, and ask for the targets at t = 0
+        self._sampled = Kept(3)
 
     def evaluate(self, times) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         t = np.atleast_1d(np.asarray(times, dtype=float))
-        key = t.tobytes()
-        for seen, values in self._small + self._last:
-            if seen == key:
-                if t.size >= 64 and self._last[0][0] != key:   # the most recent first
-                    self._last = ((key, values),) + tuple(e for e in self._last if e[0] != key)
-                return values
+        return self._sampled.get(t.tobytes(), lambda: self._evaluate(t))
+
+    def _evaluate(self, t: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
         if t.size and (t.min() < self.t_start - 1e-9 or t.max() > self.t_end + 1e-9):
             bad = t.max() if t.max() > self.t_end + 1e-9 else t.min()
             raise ForcingError(f"{self.where}: time {bad:.6g} s is outside the measured data "
@@ -315,10 +311,6 @@ class RigidMotion:
             out[name] = (self.p0[i] + q + rd[i], qd + drd[i], qa + ddrd[i])
         for k, name in enumerate(("roll", "pitch", "yaw")):
             out[name] = (ang[k], rate[k], acc[k])
-        if t.size >= 64:
-            self._last = ((key, out),) + self._last[:1]
-        else:                   # one time (the forcing's targets at t = 0: 18 calls)
-            self._small = ((key, out),)
         return out
 
     def prescriptions(self, text: str) -> dict[str, Prescription]:
@@ -345,7 +337,7 @@ def measured_motion(path: Path, columns: dict, *, axes: str, time_offset: float,
     The last 4 motions are kept (MOTIONS) by their inputs, the file's bytes among them, and
     handed out again with a copy of their notes: a sweep's or a calibration's cases build the
     same motion, and sampling it on the forcing's knots was most of a case's set-up
-    (RigidMotion remembers its last two samplings)."""
+    (RigidMotion remembers its last three samplings)."""
     args = {"axes": axes, "time_offset": time_offset, "position0": position0,
             "euler0": euler0, "offset": offset, "duration": duration, "timestep": timestep,
             "smoothing": smoothing, "where": where}
@@ -353,11 +345,10 @@ def measured_motion(path: Path, columns: dict, *, axes: str, time_offset: float,
         content = Path(path).read_bytes()
     except OSError:          # read_columns says what is wrong with the file
         return _measured_motion(path, columns, **args)
-    motion, notes = MOTIONS.get(
-        inputs_key(str(path), hashlib.sha256(content).digest(), columns,
-            *(np.asarray(v, dtype=float) if k in ("position0", "euler0", "offset") else v
-              for k, v in args.items())),
-        lambda: _measured_motion(path, columns, **args))
+    arrays = ("position0", "euler0", "offset")
+    key = inputs_key(str(path), hashlib.sha256(content).digest(), columns,
+                     *(np.asarray(v, dtype=float) if k in arrays else v for k, v in args.items()))
+    motion, notes = MOTIONS.get(key, lambda: _measured_motion(path, columns, **args))
     return motion, copy.deepcopy(notes)
 
 

@@ -228,7 +228,8 @@ def dtw_path(x: np.ndarray, y: np.ndarray, window: float = 0.1) -> tuple[np.ndar
     jj = ii + kk
     inside = (jj >= 0) & (jj < n)
     i_in, j_in = np.broadcast_to(ii, jj.shape)[inside], jj[inside]
-    cost[i_in + j_in + 2, (kk + w + 1 + 0 * ii)[inside]] = (x[i_in] - y[j_in]) ** 2
+    k_in = np.broadcast_to(kk, jj.shape)[inside]
+    cost[i_in + j_in + 2, k_in + w + 1] = (x[i_in] - y[j_in]) ** 2
     a = np.full_like(cost, np.inf)
     a[2] = cost[2]                                   # D[0, 0]: the only cell with d = 0
     for r in range(3, 2 * n + 1):
