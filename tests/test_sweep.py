@@ -453,19 +453,26 @@ def test_native_forcing_matches_the_python_forcing_hook(monkeypatch):
             assert native[key] == pytest.approx(value, rel=1e-10, abs=1e-12), key
 
 
-def test_library_case_setup_is_the_simulations():
+_MUSCLE = {"neck.nt.muscle_bending.level": {"values": [8.0], "unit": "ft*lbf"}}
+
+
+@pytest.mark.parametrize("name, parameters, coordinate, moved", [
+    ("side", {"excitation.delta_v": {"values": [17.0], "unit": "mph"}, **_MUSCLE}, 1, 0.05),
+    # a start at rest under gravity ([initial] rest = true): the rest solve's references
+    ("nbdl-12g", _MUSCLE, 0, 1e-4),
+])
+def test_library_case_setup_is_the_simulations(name, parameters, coordinate, moved):
     """A library scenario's case is built without the scenario's Simulation (its checks and
     posture from prepare(simulation=False), its elastic references and state on a shared
     kinematic model, one compile with the sensors and the forcing tables), and is the case
-    setup_from_simulation makes from the Simulation: the same state and the same rollout."""
+    setup_from_simulation makes from the Simulation: the same state and the same rollout.
+    A scenario that starts at rest takes the elastic references of its rest solve, as its
+    Simulation does (with the posture's own, the head would start to fall)."""
     lib = pytest.importorskip("vom_mj.crash.scenario")
-    if "side" not in lib.builtin_names():
-        pytest.skip("the side scenario is not there")
-    s = sw.parse_sweep({"scenario": "side", "set": {"duration": 0.01},
-                        "parameters": {"excitation.delta_v": {"values": [17.0], "unit": "mph"},
-                                       "neck.nt.muscle_bending.level":
-                                           {"values": [8.0], "unit": "ft*lbf"}}})
-    adapter = sw.scenario_object("side")
+    if name not in lib.builtin_names():
+        pytest.skip(f"the {name} scenario is not there")
+    s = sw.parse_sweep({"scenario": name, "set": {"duration": 0.01}, "parameters": parameters})
+    adapter = sw.scenario_object(name)
     prep = lib.prepare(adapter.load(s.settings(0)))
     steps = round(prep.scenario.duration / prep.scenario.timestep)
     for path in ("plugin", "reference") if PATH == "plugin" else ("reference",):
@@ -482,7 +489,8 @@ def test_library_case_setup_is_the_simulations():
             runs.append(thread_rollout().rollout(m, d, setup.state[None], nstep=steps + 1))
         np.testing.assert_array_equal(runs[0][0], runs[1][0])
         np.testing.assert_array_equal(runs[0][1], runs[1][1])
-        assert np.ptp(runs[0][0][0, :, 2]) > 0.05  # root_y: the chest is driven sideways
+        # the driven root coordinate moves (side: root_y, sideways; nbdl: root_x, forward)
+        assert np.ptp(runs[0][0][0, :, 1 + coordinate]) > moved
 
 
 def test_cases_stream_across_chunks_in_order(tmp_path):

@@ -68,11 +68,13 @@ def add_summary_sensors(spec: mujoco.MjSpec) -> None:
         refname="nt")
 
 
-def _start(occ, posture, root: int, root_joint: str):
-    """(elastic references, qpos, qvel) of a posture, as a Simulation takes them (SPEC §4.3:
-    the posture at t = 0 is the elastic equilibrium). These depend on the tree and the posture
-    only, so they are computed on the model vom_mj.model.mjcf.kinematic_model compiles once per
-    tree and shares (read-only) with every case that has it."""
+def _start(occ, posture, root: int, root_joint: str, equilibrium=None):
+    """(elastic references, qpos, qvel) of a posture, as a Simulation takes them: the
+    references are those of `equilibrium` (a posture: a start at rest under gravity, the
+    Drive's `references`) when given, else the posture's own (SPEC §4.3: the posture at t = 0
+    is the elastic equilibrium). These depend on the tree and the postures only, so they are
+    computed on the model vom_mj.model.mjcf.kinematic_model compiles once per tree and shares
+    (read-only) with every case that has it."""
     from ...laws.reference import Layout, References
     from ...model.mjcf import kinematic_model
     from ...sim import state as state_stage
@@ -80,8 +82,14 @@ def _start(occ, posture, root: int, root_joint: str):
 
     m = kinematic_model(occ, root=root, root_joint=root_joint)
     d = kinematic_data(m)
+    layout = Layout.of(m, occ)
+    if equilibrium is not None:
+        state_stage.apply(m, d, occ, equilibrium)
+        refs = References.of(m, d, layout)
     state_stage.apply(m, d, occ, posture)
-    return References.of(m, d, Layout.of(m, occ)), d.qpos.copy(), d.qvel.copy()
+    if equilibrium is None:
+        refs = References.of(m, d, layout)
+    return refs, d.qpos.copy(), d.qvel.copy()
 
 
 def setup_from_occupant(occ, posture, duration: float, timestep: float, path: str = "plugin",
@@ -250,7 +258,10 @@ class LibraryScenario:
         prep = self.lib.prepare(self.load(settings), simulation=False)
         scn, occ = prep.scenario, prep.scenario.occupant
         options = {"root": 1, "root_joint": "free", **prep.forcing.model_options()}
-        refs, qpos, qvel = _start(occ, prep.posture, options["root"], options["root_joint"])
+        # a start at rest under gravity takes the rest solve's elastic references (as the
+        # scenario's Simulation does: running._prepare), not the posture's own
+        refs, qpos, qvel = _start(occ, prep.posture, options["root"], options["root_joint"],
+                                  equilibrium=prep.drive.references)
         steps = round(scn.duration / scn.timestep)
         auto = {}
         if scn.tolerance is not None:  # timestep = "auto": tables on the variable steps' knots
