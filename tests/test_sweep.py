@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import itertools
 import math
+import re
 from pathlib import Path
 
 import mujoco
@@ -419,6 +420,69 @@ def test_scenario_library_case_matches_its_own_simulation():
         assert row[f"head_rel_{axis}_min"] == pytest.approx(rel[:, k].min(), abs=1e-10)
         assert row[f"head_rel_{axis}_max"] == pytest.approx(rel[:, k].max(), abs=1e-10)
     assert row["head_omega_peak"] == pytest.approx(_head_omega(prep.sim, traj).max(), rel=1e-8)
+
+
+@pytest.mark.skipif(PATH != "plugin" or not sw.native_forcing(),
+                    reason="the engine plugin with vom.forcing is not built")
+def test_vehicle_scenario_case_matches_its_own_simulation(monkeypatch):
+    """A scenario driven by a vehicle pulse (sled-30mph: the seated occupant settled in seat
+    and belts) runs as a sweep case: its row is its own Simulation's run (vom run's), the
+    same settled start and the same peaks, on fixed steps and on error-controlled ones (the
+    sweep's peaks then lie between the output rows: at least as large); a contact deeper
+    than the penalty law models fails the row with the time and the depth; the reference
+    path is refused."""
+    from vom_mj.crash import scenario as lib
+    from vom_mj.report import results
+    from vom_mj.sim import vehicle
+
+    def sweep(timestep):
+        return sw.parse_sweep({"scenario": "sled-30mph",
+                               "set": {"duration": 0.05, "timestep": timestep},
+                               "parameters": {"excitation.pulse.duration":
+                                              {"values": [80.0], "unit": "ms"}}})
+
+    rows = {t: sw.run_chunk(sweep(t), [0], path="plugin")[0] for t in (1e-4, "auto")}
+    prep = lib.prepare(lib.load("sled-30mph", ["duration=0.05", "timestep=0.0001",
+                                               "comparison=false", "video=false",
+                                               'excitation.pulse.duration="80.0 ms"']))
+    traj = prep.sim.run(0.05)
+    res = results.histories(prep.sim, traj)
+    ext = res["length.l"] - prep.sim.occ.neck.l_eq
+    rel = res["relative"][:, -1]
+    omega = _head_omega(prep.sim, traj)
+    assert omega.max() > 1.0  # the pulse moves the head: not a trivial check
+    for timestep, row in rows.items():
+        assert row["status"] == "ok", row["reason"]
+        assert row["in.excitation.pulse.duration (ms)"] == 80.0
+        close = {"rel": 1e-8, "abs": 1e-12} if timestep == 1e-4 else {"rel": 2e-3, "abs": 1e-5}
+        assert row["neck_extension_peak"] == pytest.approx(ext.max(), **close)
+        assert row["neck_compression_peak"] == pytest.approx((-ext).max(), **close)
+        assert row["head_omega_peak"] == pytest.approx(omega.max(), **close)
+        for k, axis in enumerate(("yaw", "pitch", "roll")):
+            assert row[f"head_rel_{axis}_min"] == pytest.approx(rel[:, k].min(), abs=1e-10
+                                                                if timestep == 1e-4 else 1e-4)
+            assert row[f"head_rel_{axis}_max"] == pytest.approx(rel[:, k].max(), abs=1e-10
+                                                                if timestep == 1e-4 else 1e-4)
+    monkeypatch.setattr(vehicle, "MAX_DEPTH_FRACTION", 1e-9)
+    deep = sw.run_chunk(sweep(1e-4), [0], path="plugin")[0]
+    assert deep["status"] == "failed"
+    assert re.search(r"diverged at t = [\d.e-]+ s: contact .* mm deep", deep["reason"])
+    refused = sw.run_chunk(sweep(1e-4), [0], path="reference")[0]
+    assert refused["status"] == "failed" and "plugin path only" in refused["reason"]
+
+
+def test_warp_engine_refuses_vehicle_scenarios():
+    """The Warp path has no kernels for a vehicle's seat, belts and contacts: it refuses the
+    sweep by name before any case (the local engines run it)."""
+    import click
+
+    from vom_mj.crash.sweep import warp_engine
+
+    s = sw.parse_sweep({"scenario": "sled-30mph", "set": {"timestep": 1e-4},
+                        "parameters": {"excitation.pulse.duration":
+                                       {"values": [80.0], "unit": "ms"}}})
+    with pytest.raises(click.UsageError, match="driven by a vehicle.*--engine local"):
+        warp_engine._check_model(s)
 
 
 def test_scenario_library_keys_are_checked_before_any_case():

@@ -100,6 +100,7 @@ from __future__ import annotations
 from .document import BYTES_PER_STEP, MAX_STEPS, Scenario, from_dict, load, occupant_for
 from .excitations import (
     EXCITATIONS,
+    OWN_MODEL,
     Drive,
     Function,
     comparison_hip_impact,
@@ -126,7 +127,7 @@ from .values import MIN_FEATURE_STEPS, ScenarioError, check_resolvable
 
 __all__ = [
     "BYTES_PER_STEP", "CAMERAS", "EXCITATIONS", "MAX_STEPS", "MIN_FEATURE_STEPS",
-    "SCENARIO_DIR", "TOP_KEYS", "Drive", "Function", "Prepared", "RunResult", "Scenario",
+    "OWN_MODEL", "SCENARIO_DIR", "TOP_KEYS", "Drive", "Function", "Prepared", "RunResult", "Scenario",
     "ScenarioError", "apply_sets", "builtin_names", "car_yaw", "check_inside_stops",
     "check_resolvable", "comparison_hip_impact", "estimate", "excite_car_yaw",
     "excite_lateral_pulse", "excite_pitch_rebound", "excite_table", "from_dict", "load",

@@ -490,3 +490,4 @@ EXCITATIONS = {name: _at_rest(f) for name, f in (
 # The occupant in a vehicle, driven by its pulse alone (it builds its own simulation; a start
 # at rest is its settling, so `[initial] rest` does not apply).
 EXCITATIONS["vehicle"] = excite_vehicle
+OWN_MODEL = frozenset({"vehicle"})  # kinds whose Drive builds its own Simulation (Drive.build)

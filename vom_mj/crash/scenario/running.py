@@ -106,9 +106,9 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
             sim = drive.build(forcing, scn.timestep, scn.duration, tolerance=scn.tolerance)
             posture = sim.posture
         elif drive.build is not None:
-            raise ScenarioError(f"{where}: excitation kind {table['kind']!r} cannot run as a "
-                                "batch case yet (sweeps compile the occupant's model alone); "
-                                "run it with `vom run`")
+            raise ScenarioError(f"{where}: excitation kind {table['kind']!r} builds its own "
+                                "model: prepare it with its Simulation (simulation=True; "
+                                "sweeps do: vom_mj.crash.sweep.vehicle)")
         elif simulation:
             # drive.references: the posture whose elastic references hold the head at rest
             # under gravity ([initial] rest = true; None: the starting posture's own)

@@ -13,7 +13,7 @@ import numpy as np
 
 from ...sim import adaptive, constraints
 from ...sim.simulate import thread_rollout
-from . import between, compiled
+from . import between, compiled, vehicle
 from .scenarios import FULL, SENSOR_PREFIX, CaseSetup, full_states, scenario_object
 from .spec import Sweep
 
@@ -50,6 +50,19 @@ def _check_forced(forcing, m: mujoco.MjModel, states: np.ndarray,
     try:
         check_prescription(forcing, m, states[:, 0], states[:, 1:1 + m.nq], **extra)
     except PrescriptionDeviation as exc:
+        raise CaseFailed(str(exc)) from None
+
+
+def _check_model(setup: CaseSetup, states: np.ndarray) -> None:
+    """Raise CaseFailed where the case's own check (CaseSetup.check: a vehicle's contact
+    depths) refuses the recorded states."""
+    from ...sim.simulate import SimulationDiverged
+
+    if setup.check is None:
+        return
+    try:
+        setup.check(states)
+    except SimulationDiverged as exc:
         raise CaseFailed(str(exc)) from None
 
 
@@ -177,9 +190,11 @@ def _setup_case(sweep: Sweep, index: int, path: str) -> CaseSetup | str:
     with native forcing the model is this thread's compiled template of the case's structure
     (sweep.compiled); otherwise the case compiles its own."""
     build = compiled.setup_forced_once if compiled.enabled(path) else None
+    adapter = scenario_object(sweep.scenario)
+    own = {"own_model": vehicle.setup_case} if hasattr(adapter, "builds_own_model") else {}
     try:
-        return scenario_object(sweep.scenario).setup(sweep.settings(index), path=path,
-                                                     **({"build": build} if build else {}))
+        return adapter.setup(sweep.settings(index), path=path,
+                             **({"build": build} if build else {}), **own)
     except (ValueError, RuntimeError, KeyError, TypeError) as exc:
         return f"bad parameter: {exc}"
 
@@ -236,6 +251,7 @@ def run_case(sweep: Sweep, index: int, path: str = "plugin") -> dict:
         _check_trajectory(m, traj)
         if setup.forcing is not None:   # a forced coordinate off its prescription: failed
             _check_forced(setup.forcing, m, traj)
+        _check_model(setup, traj)
         out = summarize(setup, traj, sensors[0], moments=sweep.moments)
     except CaseFailed as exc:
         return _row_failed_here(sweep, index, str(exc))
@@ -261,6 +277,7 @@ def _run_auto(sweep: Sweep, index: int, setup: CaseSetup, d: mujoco.MjData) -> d
     try:
         if setup.forcing is not None:
             _check_forced(setup.forcing, m, traj)
+        _check_model(setup, traj)
         # rows between the accepted steps where the extremes are (between.py), then the peaks
         times, traj, sensors = between.refined(
             m, d, steps, traj, steps.sensordata,

@@ -39,6 +39,9 @@ class CaseSetup:
     # None: nstep fixed steps through mujoco.rollout
     tolerance: float | None = None
     duration: float | None = None
+    # check(rows): raise vom_mj.sim.simulate.SimulationDiverged when the run's full physics
+    # states break a condition of the model beyond divergence (a vehicle's contacts too deep)
+    check: Callable[[np.ndarray], None] | None = None
 
 
 SENSOR_PREFIX = "sweep_"
@@ -250,12 +253,29 @@ class LibraryScenario:
         steps), from the scenario file and settings alone (nothing built)."""
         return self.load(settings).tolerance
 
-    def setup(self, settings: dict, path: str = "plugin", build=None) -> CaseSetup:
+    def builds_own_model(self, scn) -> bool:
+        """Whether the loaded scenario's excitation builds its own model (the vehicle kind:
+        its cases are sweep.vehicle's, a compile per case)."""
+        table = scn.doc.get("excitation")
+        return isinstance(table, dict) and table.get("kind") in self.lib.OWN_MODEL
+
+    def setup(self, settings: dict, path: str = "plugin", build=None,
+              own_model=None) -> CaseSetup:
         # The scenario's checks and initial posture, without its Simulation; build (default
         # setup_forced: a compile per case) makes the case's model with the forcing tables.
+        # own_model(adapter, scenario, path): the case of a scenario whose excitation builds
+        # its own model (sweep.vehicle.setup_case; this module cannot import it: it builds
+        # on this one).
         from ...model.mjcf import kinematic_model
 
-        prep = self.lib.prepare(self.load(settings), simulation=False)
+        doc = self.load(settings)
+        if self.builds_own_model(doc):
+            if own_model is None:
+                raise ValueError(f"scenario {self.name!r}: its excitation builds its own "
+                                 "model; its cases are vom_mj.crash.sweep.vehicle's "
+                                 "(own_model=vehicle.setup_case)")
+            return own_model(self, doc, path)
+        prep = self.lib.prepare(doc, simulation=False)
         scn, occ = prep.scenario, prep.scenario.occupant
         options = {"root": 1, "root_joint": "free", **prep.forcing.model_options()}
         # a start at rest under gravity takes the rest solve's elastic references (as the

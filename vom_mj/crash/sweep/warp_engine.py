@@ -38,7 +38,7 @@ import numpy as np
 
 from ...sim.simulate import thread_rollout
 from . import cases
-from .scenarios import FULL, full_states, sensors_at, tabulated
+from .scenarios import FULL, full_states, scenario_object, sensors_at, tabulated
 from .spec import Sweep
 
 MAX_WORLDS = 256   # worlds per batch at most: bounds the recorded trajectories' memory
@@ -76,6 +76,13 @@ def _check_model(sweep: Sweep) -> None:
     from ...sim.warp_forcing import check_integrator
     from ...sim.warp_path import check_model
 
+    adapter = scenario_object(sweep.scenario)
+    if hasattr(adapter, "builds_own_model") and adapter.builds_own_model(
+            adapter.load(sweep.settings(0))):
+        raise click.UsageError(f"--engine warp: scenario {sweep.scenario!r} is driven by a "
+                               "vehicle (its seat, belts and contacts run in the engine "
+                               "plugin), which the Warp path has no kernels for: use --engine "
+                               "local")
     if cases.takes_auto_steps(sweep):
         raise click.UsageError(f"--engine warp: scenario {sweep.scenario!r} takes "
                                "error-controlled steps (timestep = \"auto\"), which MuJoCo "
