@@ -278,6 +278,27 @@ def test_nbdl_scenarios_load_and_prepare():
         assert "NBDL" in scn.source
 
 
+def test_batch_set_up_reads_the_measured_file_again_when_it_changes(tmp_path, monkeypatch):
+    """The batch path keeps a measured scenario's drive by its inputs, the file's bytes among
+    them: the same file is kept, a rewritten one is read again."""
+    from vom_mj.crash.scenario import running
+
+    monkeypatch.setattr(running, "BATCH", Kept(16, copy=running._handed))
+    t = np.arange(0.0, 100.01, 0.5)
+    _write(tmp_path / "m.csv", t, {"t1_ax_g": np.zeros_like(t), "t1_az_g": np.zeros_like(t),
+                                   "t1_roty": np.zeros_like(t)})
+    scn = _scenario(tmp_path, duration="20 ms", rest=False)
+    first = sc.prepare(scn, simulation=False)
+    assert len(running.BATCH) == 1
+    assert sc.prepare(scn, simulation=False).forcing is first.forcing   # kept
+    _write(tmp_path / "m.csv", t, {"t1_ax_g": np.full_like(t, 2.0), "t1_az_g": np.zeros_like(t),
+                                   "t1_roty": np.zeros_like(t)})
+    again = sc.prepare(scn, simulation=False)
+    assert again.forcing is not first.forcing and len(running.BATCH) == 2
+    x = again.forcing.prescriptions["x"]
+    assert abs(x(0.01)[2] - first.forcing.prescriptions["x"](0.01)[2]) > 1.0   # 2 g now
+
+
 def test_vom_run_uses_the_rest_references(tmp_path):
     t = np.arange(0.0, 100.01, 0.5)
     zero = np.zeros_like(t)

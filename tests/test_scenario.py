@@ -170,6 +170,72 @@ def test_frontal_set_up_is_kept_by_structure_and_posture(monkeypatch):
     assert len(calls) == 3 and not same(longer, cold)
 
 
+def test_batch_set_up_is_kept_by_its_inputs(monkeypatch):
+    """prepare(simulation=False), a sweep case's start, keeps the drive, forcing and start
+    posture by their inputs (the occupant without its Maxwell muscles, the excitation and
+    [initial] tables, the step): a case with other muscle levels gets what a cold computation
+    gives without the excitation being made again, each caller its own postures; another
+    speed or geometry is made anew. The sweep's forcing tables and start state, kept by the
+    same key, give a case after kept ones the rollout of the case set up cold (every memo
+    emptied), bit for bit."""
+    import pickle
+
+    from vom_mj.crash.scenario import running
+    from vom_mj.crash.sweep import compiled
+    from vom_mj.crash.sweep import scenarios as sweep_scenarios
+    from vom_mj.occupant.kept import Kept
+    from vom_mj.sim.simulate import thread_rollout
+
+    monkeypatch.setattr(running, "BATCH", Kept(16, copy=running._handed))
+    monkeypatch.setattr(compiled, "TABLES", Kept(16))
+    monkeypatch.setattr(sweep_scenarios, "STARTS", Kept(16))
+    calls = []
+    real = S.EXCITATIONS["lateral_pulse"]
+    monkeypatch.setitem(S.EXCITATIONS, "lateral_pulse",
+                        lambda *a: calls.append(1) or real(*a))
+
+    def prep(*sets):
+        return S.prepare(S.load("side", ["comparison=false", "duration=0.02", *sets]),
+                         simulation=False)
+
+    def numbers(p):
+        t = np.linspace(0.0, 0.02, 7)
+        return pickle.dumps((p.posture, p.drive.posture, p.drive.references,
+                             p.forcing.table(t), p.forcing.names, p.forcing.where))
+
+    cold = prep('neck.nt.muscle_bending.level="9 ft*lbf"')
+    assert len(calls) == 1
+    base = prep()                                # other muscles: kept, not made again
+    assert len(calls) == 1 and numbers(base) == numbers(cold)
+    base.posture.euler_rates[:] = 99.0           # the caller's copies
+    base.drive.posture.euler[:] = 9.0
+    assert numbers(prep()) == numbers(cold)
+    assert numbers(prep('excitation.delta_v="17 mph"')) != numbers(cold)   # made anew
+    assert len(calls) == 2
+    prep('parameters.element[1].length="12 in"')   # another geometry: made anew
+    assert len(calls) == 3
+
+    adapter = sweep_scenarios.scenario_object("side")
+    settings = {"duration": 0.02, "timestep": "auto"}
+
+    def rollout(level):
+        setup = adapter.setup({**settings, "neck.nt.muscle_bending.level": level},
+                              build=compiled.setup_forced_once)
+        m, d = setup.model, setup.data
+        states, sensors = thread_rollout().rollout(m, d, setup.state[None], nstep=60)
+        return setup.state.copy(), states, sensors
+
+    for level in ("2 ft*lbf", "5 ft*lbf"):   # fill the memos
+        rollout(level)
+    warm = rollout("7 ft*lbf")
+    for kept in (running.BATCH, compiled.TABLES, sweep_scenarios.STARTS):
+        assert len(kept) >= 1
+        kept.clear()
+    cold_run = rollout("7 ft*lbf")
+    for a, b in zip(warm, cold_run):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_lateral_pulse_speed_change_and_roll_peak():
     prep = S.prepare(S.load("side"))
     y = prep.drive.vom["y"]

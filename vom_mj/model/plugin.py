@@ -53,13 +53,11 @@ INSTANCE = "occupant"
 
 def _numbers(values) -> str:
     """Full-precision text of a list of floats (repr round-trips exactly)."""
-    out = []
-    for v in values:
-        v = float(v)
-        if not math.isfinite(v):
-            raise ValueError(f"plugin config value {v!r} is not finite")
-        out.append(repr(v))
-    return " ".join(out)
+    floats = [float(v) for v in values]
+    bad = next((v for v in floats if not math.isfinite(v)), None)
+    if bad is not None:
+        raise ValueError(f"plugin config value {bad!r} is not finite")
+    return " ".join(map(repr, floats))
 
 
 def config(occ, refs) -> dict[str, str]:

@@ -103,6 +103,9 @@ class Forcing:
             raise ForcingError(f"{where}.element = {element!r}: an element number >= 1 is required")
         self.element = None if element is None else int(element)
         self.where = where
+        # the key of the inputs a memo made this forcing from (vom_mj.crash.scenario.running's
+        # batch path), so what is derived from it (a sweep's forcing tables) can be kept by it
+        self.inputs_key: bytes | None = None
 
     # -- construction from scenario data -------------------------------------------------------
     @classmethod

@@ -8,6 +8,7 @@ come from one linear solve with the body Jacobians, so they hold whatever the tr
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from dataclasses import dataclass, field
 
@@ -30,6 +31,12 @@ class Posture:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))  # m/s
     neck: np.ndarray = field(default_factory=lambda: np.array([0.1016, 0.0, 0.0]))  # l, R, Theta
     neck_rates: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def copy(self) -> Posture:
+        """A copy with arrays of its own (a deep copy in a tenth of copy.deepcopy's time: the
+        memos of set-up hand every caller its own posture)."""
+        return Posture(*(np.array(getattr(self, f.name), dtype=float)
+                         for f in dataclasses.fields(self)))
 
     @classmethod
     def upright(cls, occ: Occupant) -> Posture:
@@ -93,10 +100,11 @@ def apply(m: mujoco.MjModel, d: mujoco.MjData, occ: Occupant, posture: Posture) 
     body_index = {b: k for k, b in enumerate(bodies)}
     mujoco.mj_resetData(m, d)
     root_body = None
-    for jid in range(m.njnt):
-        body = int(m.jnt_bodyid[jid])
-        adr = int(m.jnt_qposadr[jid])
-        jtype = m.jnt_type[jid]
+    # the model's arrays read once (each attribute access makes a new view: a sweep sets a
+    # posture for every case)
+    parents = m.body_parentid.tolist()
+    for jid, (body, adr, jtype) in enumerate(zip(m.jnt_bodyid.tolist(), m.jnt_qposadr.tolist(),
+                                                 m.jnt_type.tolist())):
         name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, jid)
         if jtype == mujoco.mjtJoint.mjJNT_FREE:
             root_body = body
@@ -104,7 +112,7 @@ def apply(m: mujoco.MjModel, d: mujoco.MjData, occ: Occupant, posture: Posture) 
         elif jtype == mujoco.mjtJoint.mjJNT_BALL:
             # child = parent * body quat (its reference orientation: a neutral frame, else
             # identity) * ball, so ball = body_quat^T parent^T child
-            parent = int(m.body_parentid[body])
+            parent = parents[body]
             rel = rot[body_index[parent]].T @ rot[body_index[body]]
             if not np.array_equal(m.body_quat[body], _IDENTITY_QUAT):
                 ref = np.empty(9)

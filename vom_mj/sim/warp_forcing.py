@@ -18,7 +18,7 @@ k x k system (Gaussian elimination with partial pivoting, float64) in one kernel
 Stage times: MuJoCo Warp 4.0.0's RK4 leaves d.time at the step's start during all four
 stages (C MuJoCo sets the stage time), so the callback cannot read the stage time from d.time.
 The prescription is tabulated, per world, on the h/2 grid of the run's stage times (as the
-CPU engines' sweep cases tabulate it: crash.sweep.scenarios.tabulated), and WarpBatch tells
+CPU engines' sweep cases tabulate it: crash.sweep.stage_table.tabulated), and WarpBatch tells
 the callback which node each evaluation is (2 n, 2 n + 1, 2 n + 1, 2 n + 2 for the stages of
 step n). The forced qpos and qvel then follow the prescription as RK4 integrates the exact
 accelerations, to MuJoCo Warp's float32 accuracy.

@@ -370,7 +370,7 @@ def excite_table(scn, table: dict, posture) -> Drive:
 DATA_DIR = Path(__file__).resolve().parents[2] / "validate" / "data"  # built-in data files
 
 
-def _data_file(scn, value, where: str) -> Path:
+def data_file(scn, value, where: str) -> Path:
     """A measured file: a built-in data name (a stem in DATA_DIR, e.g. nbdl-8g-frontal-mean)
     or a path relative to the scenario file."""
     if not isinstance(value, str) or not value.strip():
@@ -421,7 +421,7 @@ def excite_measured(scn, table: dict, posture) -> Drive:
     _reject_unknown(where, table, {"kind", "element", "file", "columns", "axes", "point",
                                    "time_offset", "smoothing"})
     element = int(table.get("element", 1))
-    path = _data_file(scn, table.get("file"), where)
+    path = data_file(scn, table.get("file"), where)
     offset = _number(f"{where}.time_offset", table.get("time_offset", 0.0), "s")
     smoothing = table.get("smoothing", "none")
     point = _point(scn.occupant, table.get("point", "com"), element, where)

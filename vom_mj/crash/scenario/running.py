@@ -5,27 +5,30 @@ memory a run needs), `run` (all-or-nothing outputs) and the `vom run` command (`
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import re
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import click
 
 from ...occupant import files as occ_files
 from ...occupant import units as occ_units
+from ...occupant.geometry import without_muscles
+from ...occupant.kept import Kept, inputs_key
 from ...sim import comparison as cmp
 from ...sim import forcing as forcing_stage
 from ...sim import initial as initial_stage
 from ...sim import state as state_stage
 from .document import BYTES_PER_STEP, Scenario, load
-from .excitations import EXCITATIONS, Drive
+from .excitations import EXCITATIONS, OWN_MODEL, Drive, data_file
 from .memo import _posture_from_spec, check_inside_stops
 from .settings import builtin_names
 from .values import ScenarioError
 
 
-@dataclass
+@dataclasses.dataclass
 class Prepared:
     """A scenario ready to run: VOM and comparison simulations on their forcings, and VOM's
     initial posture on the prescription (`posture`; the simulation's, when there is one)."""
@@ -77,8 +80,6 @@ def _reblame(text: str, scn: Scenario) -> str:
 
 
 def _prepare(scn: Scenario, simulation: bool) -> Prepared:
-    from ...model.mjcf import kinematic_model
-    from ...sim.simulate import kinematic_data
 
     where = scn.where
     spec = scn.doc.get("initial", {})
@@ -96,34 +97,29 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
         raise ScenarioError(f"{where}: excitation.element = {element!r}: allowed range is "
                             f"1..{scn.occupant.n} (the forced torso element)")
     try:
+        if not simulation:
+            # the batch path: the drive, forcing and start posture alone, kept by their inputs
+            if table.get("kind") in OWN_MODEL:
+                raise ScenarioError(_OWN_MODEL_REFUSAL.format(where=where, kind=table["kind"]))
+            key = _batch_key(scn, table, spec)
+            drive, forcing, posture = (BATCH.get(key, lambda: _batch(scn, table, posture, key))
+                                       if key is not None else _batch(scn, table, posture))
+            return Prepared(scn, drive, None, forcing, None, None, posture)
         drive = EXCITATIONS[table["kind"]](scn, table, posture)
         forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
                                         where=f"{where}: excitation")
         forcing.check_timestep(scn.timestep, scn.duration)
-        if simulation and drive.build is not None:
+        if drive.build is not None:
             # a kind with a model of its own (vehicle): it builds and starts its simulation
             # (its settling, if any, on fixed steps; the crash on the scenario's steps)
             sim = drive.build(forcing, scn.timestep, scn.duration, tolerance=scn.tolerance)
-            posture = sim.posture
-        elif drive.build is not None:
-            raise ScenarioError(f"{where}: excitation kind {table['kind']!r} builds its own "
-                                "model: prepare it with its Simulation (simulation=True; "
-                                "sweeps do: vom_mj.crash.sweep.vehicle)")
-        elif simulation:
+        else:
             # drive.references: the posture whose elastic references hold the head at rest
             # under gravity ([initial] rest = true; None: the starting posture's own)
             sim = forcing.simulation(scn.occupant, drive.posture, timestep=scn.timestep,
                                      forcing_horizon=scn.duration, equilibrium=drive.references,
                                      tolerance=scn.tolerance)
-            posture = sim.posture
-        else:
-            # error-controlled steps (scn.tolerance) are the batch run's to take: sweeps run
-            # them with the C stepper (vom_mj.crash.sweep.cases)
-            sim = None
-            root = forcing.model_options().get("root", 1)
-            m = kinematic_model(scn.occupant, root=root, root_joint="bowman")
-            posture = forcing.initial_posture(  # on the model initial_posture would build
-                scn.occupant, drive.posture, root=root, model=m, data=kinematic_data(m))
+        posture = sim.posture
         check_inside_stops(scn.occupant, posture)
     except (forcing_stage.ForcingError, initial_stage.InitialConditionError) as exc:
         raise ScenarioError(f"{where}: {exc}" if where not in str(exc) else str(exc)) from None
@@ -136,7 +132,67 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
     return Prepared(scn, drive, sim, forcing, csim, cforcing, posture)
 
 
-@dataclass
+_OWN_MODEL_REFUSAL = ("{where}: excitation kind {kind!r} builds its own model: prepare it with "
+                      "its Simulation (simulation=True; sweeps do: vom_mj.crash.sweep.vehicle)")
+# The batch path's drive, forcing and initial posture (prepare(simulation=False)), kept by
+# their inputs (_batch_key): a sweep over the occupant's Maxwell muscles, or over anything
+# else no excitation reads, repeats them (~3 ms a case). Each caller gets its own postures and
+# notes (_handed); the forcing and the drive's prescriptions are shared: pure functions of
+# time, which nothing changes after they are made.
+def _handed(made: tuple) -> tuple:
+    drive, forcing, posture = made
+    refs = None if drive.references is None else drive.references.copy()
+    return (dataclasses.replace(drive, posture=drive.posture.copy(),
+                                notes=copy.deepcopy(drive.notes), references=refs),
+            forcing, posture.copy())
+
+
+BATCH = Kept(32, copy=_handed)
+
+
+def _batch_key(scn: Scenario, table: dict, spec) -> bytes | None:
+    """What the batch path's drive, forcing and posture depend on: the occupant without its
+    Maxwell muscles (no excitation reads them: they start at zero force, and the rest solve
+    is keyed without them too, vom_mj.sim.equilibrium), the excitation and [initial] tables,
+    the step and duration, the scenario's place (its messages, its relative files) and a
+    measured excitation's file bytes; None (not kept) where that file cannot be read (the
+    excitation then says why)."""
+    data = b""
+    if table.get("kind") == "measured":
+        try:
+            data = data_file(scn, table.get("file"), f"{scn.where}: excitation").read_bytes()
+        except (ScenarioError, OSError):
+            return None
+    return inputs_key(without_muscles(scn.occupant), table, spec, float(scn.timestep),
+                      float(scn.duration), scn.where, str(scn.path), data)
+
+
+def _batch(scn: Scenario, table: dict, posture, key: bytes | None = None) -> tuple:
+    """(drive, forcing, initial posture on the prescription) of the batch path: no
+    Simulation; the posture computed on the shared kinematic model of the occupant's tree.
+    key: the inputs' key (_batch_key), which the forcing carries (Forcing.inputs_key)."""
+    from ...model.mjcf import kinematic_model
+    from ...sim.simulate import kinematic_data
+
+    where = scn.where
+    drive = EXCITATIONS[table["kind"]](scn, table, posture)
+    forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
+                                    where=f"{where}: excitation")
+    forcing.check_timestep(scn.timestep, scn.duration)
+    forcing.inputs_key = key
+    if drive.build is not None:
+        raise ScenarioError(_OWN_MODEL_REFUSAL.format(where=where, kind=table["kind"]))
+    # error-controlled steps (scn.tolerance) are the batch run's to take: sweeps run them
+    # with the C stepper (vom_mj.crash.sweep.cases)
+    root = forcing.model_options().get("root", 1)
+    m = kinematic_model(scn.occupant, root=root, root_joint="bowman")
+    start = forcing.initial_posture(  # on the model initial_posture would build
+        scn.occupant, drive.posture, root=root, model=m, data=kinematic_data(m))
+    check_inside_stops(scn.occupant, start)
+    return drive, forcing, start
+
+
+@dataclasses.dataclass
 class RunResult:
     out: Path
     files: list[str]

@@ -36,6 +36,7 @@ from collections import OrderedDict
 import mujoco
 import numpy as np
 
+from ...occupant.kept import Kept, inputs_key
 from .scenarios import CaseSetup, _case_spec, _LazyLaws, full_state, native_forcing
 
 # The plugins' config attributes in the order MuJoCo stores them (the plugins' kAttributes:
@@ -116,10 +117,29 @@ def forcing_tables(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
     (error-controlled steps: adaptive.knot_spacing, as add_forcing takes it)."""
     from ...model.plugin import forcing_config as config
 
-    dofs = forcing.dofs(joints)
-    tables = [_one_row(t)
-              for t in forcing.native_tables((steps + 1) * timestep, timestep, spacing)]
-    return config(tables, [f.offset for f in dofs], numeric=NUMERIC)
+    offsets = [f.offset for f in forcing.dofs(joints)]
+
+    def make():
+        tables = [_one_row(t)
+                  for t in forcing.native_tables((steps + 1) * timestep, timestep, spacing)]
+        cfg, numeric = config(tables, offsets, numeric=NUMERIC)
+        for data in numeric.values():
+            data.setflags(write=False)  # shared by the cases that keep them (TABLES)
+        return cfg, numeric
+
+    if forcing.inputs_key is None:
+        return make()
+    where = spacing if spacing is None or not callable(spacing) else \
+        f"{spacing.__module__}.{spacing.__qualname__}"
+    cfg, numeric = TABLES.get(inputs_key(forcing.inputs_key, offsets, int(steps),
+                                         float(timestep), where), make)
+    return dict(cfg), numeric
+
+
+# A sweep's forcing tables, kept by the inputs their forcing was made from (Forcing.
+# inputs_key: a sweep over the muscles repeats its excitation, and its tables, every case);
+# each caller gets its own config, and the tables read-only (Template copies them in).
+TABLES = Kept(16)
 
 
 def _one_row(table: tuple) -> tuple:

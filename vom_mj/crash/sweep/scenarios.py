@@ -18,6 +18,8 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 
+from ...occupant.kept import Kept, inputs_key
+
 
 @dataclass
 class CaseSetup:
@@ -71,28 +73,40 @@ def add_summary_sensors(spec: mujoco.MjSpec) -> None:
         refname="nt")
 
 
-def _start(occ, posture, root: int, root_joint: str, equilibrium=None):
+def _start(occ, posture, root: int, root_joint: str, equilibrium=None, key: bytes | None = None):
     """(elastic references, qpos, qvel) of a posture, as a Simulation takes them: the
     references are those of `equilibrium` (a posture: a start at rest under gravity, the
     Drive's `references`) when given, else the posture's own (SPEC §4.3: the posture at t = 0
     is the elastic equilibrium). These depend on the tree and the postures only, so they are
     computed on the model vom_mj.model.mjcf.kinematic_model compiles once per tree and shares
-    (read-only) with every case that has it."""
-    from ...laws.reference import Layout, References
-    from ...model.mjcf import kinematic_model
-    from ...sim import state as state_stage
-    from ...sim.simulate import kinematic_data
+    (read-only) with every case that has it. key: the key of the inputs that made the
+    postures (the batch path's Forcing.inputs_key: the occupant without its muscles, the
+    excitation and [initial] tables...), by which they are kept (STARTS: a sweep over the
+    muscles repeats them); None: computed afresh."""
+    def compute():
+        from ...laws.reference import Layout, References
+        from ...model.mjcf import kinematic_model
+        from ...sim import state as state_stage
+        from ...sim.simulate import kinematic_data
 
-    m = kinematic_model(occ, root=root, root_joint=root_joint)
-    d = kinematic_data(m)
-    layout = Layout.of(m, occ)
-    if equilibrium is not None:
-        state_stage.apply(m, d, occ, equilibrium)
-        refs = References.of(m, d, layout)
-    state_stage.apply(m, d, occ, posture)
-    if equilibrium is None:
-        refs = References.of(m, d, layout)
-    return refs, d.qpos.copy(), d.qvel.copy()
+        m = kinematic_model(occ, root=root, root_joint=root_joint)
+        d = kinematic_data(m)
+        layout = Layout.of(m, occ)
+        if equilibrium is not None:
+            state_stage.apply(m, d, occ, equilibrium)
+            refs = References.of(m, d, layout)
+        state_stage.apply(m, d, occ, posture)
+        if equilibrium is None:
+            refs = References.of(m, d, layout)
+        return refs, d.qpos.copy(), d.qvel.copy()
+
+    if key is None:
+        return compute()
+    return pickle.loads(STARTS.get(inputs_key(key, int(root), str(root_joint)),
+                                   lambda: pickle.dumps(compute())))
+
+
+STARTS = Kept(64)  # _start's (references, qpos, qvel), pickled: each caller its own copy
 
 
 def setup_from_occupant(occ, posture, duration: float, timestep: float, path: str = "plugin",
@@ -281,7 +295,8 @@ class LibraryScenario:
         # a start at rest under gravity takes the rest solve's elastic references (as the
         # scenario's Simulation does: running._prepare), not the posture's own
         refs, qpos, qvel = _start(occ, prep.posture, options["root"], options["root_joint"],
-                                  equilibrium=prep.drive.references)
+                                  equilibrium=prep.drive.references,
+                                  key=prep.forcing.inputs_key)
         steps = round(scn.duration / scn.timestep)
         auto = {}
         if scn.tolerance is not None:  # timestep = "auto": tables on the variable steps' knots
@@ -344,6 +359,8 @@ def setup_forced(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin
         hooks.append(laws.install)
     if forcing is not None and not native:
         holder = SimpleNamespace(m=m, d=d)  # what Forcing.install reads of a simulation
+        from .stage_table import tabulated
+
         table = tabulated(forcing, float(m.opt.timestep), steps + 1)
         hooks.append(lambda: table.install(holder))
 
@@ -403,37 +420,6 @@ def native_forcing() -> bool:
     except ImportError:
         return False
     return True
-
-
-def tabulated(forcing, h: float, nstep: int):
-    """The same forcing, sampled once at every RK4 stage time (multiples of h/2) of nstep
-    steps (vom_mj.sim.forcing's `Forcing.table`): the same values at the stages, and far cheaper
-    at every stage than evaluating the analytic surrogates (scipy dense output)."""
-    return _StageTable(forcing, h, nstep)
-
-
-class _StageTable:
-    """A Forcing whose targets come from a table on the h/2 grid: a stage time falls on a
-    node (to round-off) and reads its row; any other time interpolates linearly."""
-
-    def __init__(self, forcing, h: float, nstep: int):
-        import copy
-
-        self.forcing = copy.copy(forcing)
-        self.half = h / 2
-        self.times = np.arange(2 * nstep + 2) * self.half
-        self.q, self.qd, self.qa = forcing.table(self.times)
-        self.forcing.targets = self.targets  # Forcing.control reads its targets here
-
-    def targets(self, t: float):
-        k = round(t / self.half)
-        if abs(t - k * self.half) <= 1e-9 * self.half and 0 <= k < len(self.times):
-            return self.q[k], self.qd[k], self.qa[k]
-        return tuple(np.array([np.interp(t, self.times, col) for col in a.T])
-                     for a in (self.q, self.qd, self.qa))
-
-    def install(self, sim):
-        return self.forcing.install(sim)
 
 
 def _free():

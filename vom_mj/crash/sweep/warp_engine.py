@@ -38,8 +38,9 @@ import numpy as np
 
 from ...sim.simulate import thread_rollout
 from . import cases
-from .scenarios import FULL, full_states, scenario_object, sensors_at, tabulated
+from .scenarios import FULL, full_states, scenario_object, sensors_at
 from .spec import Sweep
+from .stage_table import tabulated
 
 MAX_WORLDS = 256   # worlds per batch at most: bounds the recorded trajectories' memory
 # How far a float32 world's forced coordinate may leave its prescription (SI, times 1 + max |q|):
