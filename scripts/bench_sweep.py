@@ -18,7 +18,8 @@ and the end, since other work on the machine slows every figure):
    fixed 0.1 ms, whole pipeline, 200 ms side impacts and free releases, 1 and 2 threads
    (--auto: this section alone);
 5. each library scenario's sweep case on auto steps (SETUP_SWEEPS: side over delta-v; side,
-   frontal, oblique-chest and nbdl-12g over the N-T muscle level, at their own durations):
+   frontal, oblique-chest and nbdl-12g over the N-T muscle level, sled-30mph (vehicle-driven)
+   over its pulse's length, at their own durations):
    the Python set-up of a case (compiled once, one thread, medians over cases) and the whole
    pipeline's crashes/s on 2 threads (--setups: this section alone).
 """
@@ -39,7 +40,7 @@ import mujoco.rollout
 import numpy as np
 
 from vom_mj.crash import sweep as sw
-from vom_mj.crash.sweep import compiled
+from vom_mj.crash.sweep import compiled, vehicle
 from vom_mj.crash.sweep import scenarios as sc
 from vom_mj.crash.sweep.engines import _capture_warnings
 from vom_mj.sim import timers
@@ -213,6 +214,8 @@ SETUP_SWEEPS = (
     ("oblique-chest, N-T muscle", "oblique-chest", "neck.nt.muscle_bending.level", 0.5, 10.0,
      "ft*lbf"),
     ("nbdl-12g, N-T muscle", "nbdl-12g", "neck.nt.muscle_bending.level", 0.5, 10.0, "ft*lbf"),
+    # a vehicle-driven scenario (sweep.vehicle: a compile per case, the settling kept)
+    ("sled-30mph, pulse length", "sled-30mph", "excitation.pulse.duration", 80.0, 120.0, "ms"),
 )
 
 
@@ -235,7 +238,8 @@ def setups_section(n: int, r: int) -> None:
         times = []
         for i in range(sweep.size):
             t0 = time.perf_counter()
-            adapter.setup(sweep.settings(i), build=compiled.setup_forced_once)
+            adapter.setup(sweep.settings(i), build=compiled.setup_forced_once,
+                          own_model=vehicle.setup_case)
             times.append(time.perf_counter() - t0)
         rate = throughput(setup_sweep(scenario, key, low, high, unit, n), 2, r, once=True)
         print(f"   {label:26s}  {median_ms(times[5:]):9.2f}  {rate:9.1f}")
