@@ -4,6 +4,8 @@ both force paths)."""
 
 from __future__ import annotations
 
+import copy
+
 import math
 import subprocess
 import sys
@@ -248,6 +250,32 @@ def test_settled_occupant_forces_balance_its_weight(nbdl):
     # settled: the seat carries its weight (the held joints' creep leaves a few per cent)
     assert support == pytest.approx(1.0, abs=0.1)
     assert vs.settle(occ, v, duration=0.5).reused
+
+
+def test_settled_states_are_kept_by_their_inputs(nbdl, monkeypatch):
+    """settle keeps its end states by its inputs: the same inputs reuse one without building
+    a simulation, other inputs (a muscle level, the duration) settle again, and the memo is
+    bounded (Kept)."""
+    from vom_mj.occupant.kept import Kept
+
+    occ, v = nbdl
+    monkeypatch.setattr(vs, "SETTLED", Kept(4))
+    built = []
+    real = vs.VehicleSimulation.__init__
+    monkeypatch.setattr(vs.VehicleSimulation, "__init__",
+                        lambda self, *a, **k: built.append(1) or real(self, *a, **k))
+    first = vs.settle(occ, v, duration=0.05, tolerance=10.0)
+    assert not first.reused and len(built) == 1
+    again = vs.settle(occ, v, duration=0.05, tolerance=10.0)
+    assert again.reused and len(built) == 1 and again.qpos.keys() == first.qpos.keys()
+    assert all(np.array_equal(again.qpos[k], first.qpos[k]) for k in first.qpos)
+    assert not vs.settle(occ, v, duration=0.04, tolerance=10.0).reused and len(built) == 2
+    other = copy.deepcopy(occ)
+    other.nt.muscle_bending.level = 5.0
+    assert not vs.settle(other, v, duration=0.05, tolerance=10.0).reused and len(built) == 3
+    for k in range(6):
+        vs.settle(occ, v, duration=0.01 + 0.001 * k, tolerance=10.0)
+    assert len(vs.SETTLED) == 4
 
 
 @pytest.mark.parametrize("hysteresis", [False, True])

@@ -12,13 +12,13 @@ The initial posture is the seated one (`seated_posture`: torso and head at the s
 recline, each joint at its neutral frame, the pelvis where the vehicle file puts it); the belts'
 free lengths are their taut path lengths there plus their slack. `settle` then lets it sink
 into the seat under gravity with the vehicle at rest, and its end state is kept (in this
-process, by model and posture) and reused as the crash's start.
+process, by its inputs: the occupant, the vehicle, the posture, the step and duration) and
+reused as the crash's start.
 """
 
 from __future__ import annotations
 
-import hashlib
-import threading
+import dataclasses
 import warnings
 from dataclasses import dataclass
 
@@ -33,6 +33,7 @@ from ..model import mjcf as model_stage
 from ..model import vehicle as vehicle_model
 from ..model.contact import add_contacts
 from ..occupant.geometry import neutral_matrix
+from ..occupant.kept import Kept, inputs_key
 from . import constraints, timers
 from . import state as state_stage
 from .simulate import Simulation, SimulationDiverged, Trajectory
@@ -372,21 +373,9 @@ class Settled:
     reused: bool = False
 
 
-_SETTLED: dict[str, Settled] = {}
-_SETTLED_LOCK = threading.Lock()
-
-
-def _fingerprint(sim: VehicleSimulation, duration: float) -> str:
-    """What a settled state depends on: every model array that shapes the dynamics (the
-    plugin config included) and the starting state."""
-    h = hashlib.sha256()
-    m = sim.m
-    for arr in (m.body_pos, m.body_quat, m.body_mass, m.body_inertia, m.jnt_pos,
-                m.tendon_stiffness, m.tendon_lengthspring, m.plugin_attr, m.opt.gravity,
-                sim.d.qpos, sim.d.qvel, sim.d.act):
-        h.update(np.ascontiguousarray(arr).tobytes())
-    h.update(f"{duration!r}|{m.opt.timestep!r}|{sim.path}".encode())
-    return h.hexdigest()
+# Settled states by their inputs (settle's arguments and the damping times): a sweep over
+# the pulse settles once; bounded, so a sweep over the occupant does not grow with its cases.
+SETTLED = Kept(64)
 
 
 # Settling: the occupant sinks into the seat as it is positioned, its joints held, as crash
@@ -425,14 +414,24 @@ def settle(occ, vehicle, posture: state_stage.Posture | None = None, path: str =
     pelvis's largest |qvel| at the end is below `tolerance` (m/s or rad/s; the default, 0.1, is
     1.5 % of a 15 mph crash: the held torso still rocks the pelvis on the seat at a few cm/s
     on nbdl-sled, measured, because the held joints creep under gravity). The end state is kept per model and starting state and reused
-    by later calls in this process (Settled.reused)."""
+    by later calls in this process (Settled.reused), without building its simulation again."""
+    key = inputs_key(occ, vehicle, posture, str(path), float(timestep), float(duration),
+                     float(tolerance), SETTLE_DAMPING_TIME, SETTLE_JOINT_TIME)
+    settled_here = []
+
+    def make() -> Settled:
+        settled_here.append(True)
+        return _settle(occ, vehicle, posture, path, timestep, duration, tolerance)
+
+    out = SETTLED.get(key, make)
+    return out if settled_here else dataclasses.replace(out, reused=True)
+
+
+def _settle(occ, vehicle, posture, path: str, timestep: float, duration: float,
+            tolerance: float) -> Settled:
+    """settle's run (see there)."""
     sim = VehicleSimulation(occ, vehicle, posture, forcing=vehicle_forcing(where="settling"),
                             timestep=timestep, path=path, forcing_horizon=duration)
-    key = _fingerprint(sim, duration) + f"|{SETTLE_DAMPING_TIME!r}|{SETTLE_JOINT_TIME!r}"
-    with _SETTLED_LOCK:
-        hit = _SETTLED.get(key)
-    if hit is not None:
-        return Settled(hit.qpos, hit.act, hit.speed, hit.duration, reused=True)
     _damp(sim.m, sim.d)
     traj = sim.run(duration)
     m, d = sim.m, sim.d
@@ -458,10 +457,7 @@ def settle(occ, vehicle, posture: state_stage.Posture | None = None, path: str =
             a = int(m.actuator_actadr[k])
             act[mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, k)] = \
                 d.act[a:a + int(m.actuator_actnum[k])].copy()
-    out = Settled(qpos, act, speed, duration)
-    with _SETTLED_LOCK:
-        _SETTLED[key] = out
-    return out
+    return Settled(qpos, act, speed, duration)
 
 
 def start_settled(sim: VehicleSimulation, settled: Settled) -> None:
