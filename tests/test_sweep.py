@@ -485,6 +485,18 @@ def test_warp_engine_refuses_vehicle_scenarios():
         warp_engine._check_model(s)
 
 
+def test_vehicle_sweep_on_the_reference_path_is_refused_before_any_case(tmp_path):
+    spec = tmp_path / "v.toml"
+    spec.write_text('scenario = "sled-30mph"\n[set]\ntimestep = 1e-4\n[parameters]\n'
+                    '"excitation.pulse.duration" = { values = [80.0], unit = "ms" }\n')
+    out = tmp_path / "v.csv"
+    result = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(out),
+                                       "--path", "reference"])
+    assert result.exit_code == 2
+    assert "driven by a vehicle" in result.output and "plugin path only" in result.output
+    assert not out.exists()
+
+
 def test_scenario_library_keys_are_checked_before_any_case():
     lib = pytest.importorskip("vom_mj.crash.scenario")
     if "side" not in lib.builtin_names():

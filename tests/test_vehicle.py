@@ -5,7 +5,6 @@ both force paths)."""
 from __future__ import annotations
 
 import copy
-
 import math
 import subprocess
 import sys

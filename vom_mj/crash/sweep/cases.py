@@ -204,9 +204,24 @@ def takes_auto_steps(sweep: Sweep) -> bool:
     first of its first 8 cases whose settings are valid (a bad case fails in its row); from
     the settings alone, so engines that cannot take them refuse before anything is built."""
     adapter = scenario_object(sweep.scenario)
+    return _first_valid(sweep, lambda s: adapter.tolerance(s) is not None)
+
+
+def builds_own_model(sweep: Sweep) -> bool:
+    """Whether the sweep's cases are of a scenario whose excitation builds its own model (the
+    vehicle kind: sweep.vehicle's cases, the plugin path only), judged as takes_auto_steps
+    judges, from the settings alone."""
+    adapter = scenario_object(sweep.scenario)
+    if not hasattr(adapter, "builds_own_model"):
+        return False
+    return _first_valid(sweep, lambda s: adapter.builds_own_model(adapter.load(s)))
+
+
+def _first_valid(sweep: Sweep, ask) -> bool:
+    """ask(settings) of the first of the sweep's first 8 cases whose settings are valid."""
     for index in range(min(sweep.size, 8)):
         try:
-            return adapter.tolerance(sweep.settings(index)) is not None
+            return ask(sweep.settings(index))
         except (ValueError, RuntimeError, KeyError, TypeError):
             continue
     return False

@@ -17,7 +17,7 @@ import click
 
 from ...report import outputs
 from . import warp_engine
-from .cases import takes_auto_steps
+from .cases import builds_own_model, takes_auto_steps
 from .engines import ENGINES
 from .progress import progress as show_progress
 from .scenarios import is_builtin
@@ -153,6 +153,10 @@ def sweep_command(spec_file, out, threads, engine, workers, scheduler, path, res
         raise click.UsageError('--path reference: this sweep takes error-controlled steps '
                                '(timestep = "auto"), which run in C on the plugin path: '
                                "drop --path reference, or give a fixed timestep")
+    elif path == "reference" and builds_own_model(sweep):
+        raise click.UsageError(f"--path reference: scenario {sweep.scenario!r} is driven by a "
+                               "vehicle, whose cases run on the plugin path only (its contact "
+                               "laws run in C there): drop --path reference")
     if threads is None:
         threads = 1 if engine == "dask" else (os.cpu_count() or 1)
     t0 = time.perf_counter()

@@ -38,7 +38,7 @@ import numpy as np
 
 from ...sim.simulate import thread_rollout
 from . import cases
-from .scenarios import FULL, full_states, scenario_object, sensors_at
+from .scenarios import FULL, full_states, sensors_at
 from .spec import Sweep
 from .stage_table import tabulated
 
@@ -77,9 +77,7 @@ def _check_model(sweep: Sweep) -> None:
     from ...sim.warp_forcing import check_integrator
     from ...sim.warp_path import check_model
 
-    adapter = scenario_object(sweep.scenario)
-    if hasattr(adapter, "builds_own_model") and adapter.builds_own_model(
-            adapter.load(sweep.settings(0))):
+    if cases.builds_own_model(sweep):
         raise click.UsageError(f"--engine warp: scenario {sweep.scenario!r} is driven by a "
                                "vehicle (its seat, belts and contacts run in the engine "
                                "plugin), which the Warp path has no kernels for: use --engine "
