@@ -48,8 +48,11 @@ def prepare(scn: Scenario, simulation: bool = True) -> Prepared:
     simulation=False: the same checks and the initial posture on the prescription, but no
     Simulation (sim and comparison None), for batch runs that compile their own model
     (vom_mj.crash.sweep); the posture is computed on a shared compiled model of the occupant's tree
-    (vom_mj.model.mjcf.kinematic_model). The Simulation, when built, tabulates a native forcing
-    up to the scenario's duration, so `run` compiles no second model.
+    (vom_mj.model.mjcf.kinematic_model). For a kind that builds its own model (the vehicle),
+    the drive and forcing alone: its Simulation, its settling and its own checks are
+    drive.build's, which the batch run calls when it needs one (vom_mj.crash.sweep.vehicle).
+    The Simulation, when built, tabulates a native forcing up to the scenario's duration, so
+    `run` compiles no second model.
 
     Forcing the step cannot follow is refused here (`check_resolvable`). A value set by --set
     is blamed on its --set item (Scenario.origins)."""
@@ -100,7 +103,11 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
         if not simulation:
             # the batch path: the drive, forcing and start posture alone, kept by their inputs
             if table.get("kind") in OWN_MODEL:
-                raise ScenarioError(_OWN_MODEL_REFUSAL.format(where=where, kind=table["kind"]))
+                drive = EXCITATIONS[table["kind"]](scn, table, posture)
+                forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
+                                                where=f"{where}: excitation")
+                forcing.check_timestep(scn.timestep, scn.duration)
+                return Prepared(scn, drive, None, forcing, None, None, drive.posture)
             key = _batch_key(scn, table, spec)
             drive, forcing, posture = (BATCH.get(key, lambda: _batch(scn, table, posture, key))
                                        if key is not None else _batch(scn, table, posture))
@@ -132,8 +139,8 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
     return Prepared(scn, drive, sim, forcing, csim, cforcing, posture)
 
 
-_OWN_MODEL_REFUSAL = ("{where}: excitation kind {kind!r} builds its own model: prepare it with "
-                      "its Simulation (simulation=True; sweeps do: vom_mj.crash.sweep.vehicle)")
+_OWN_MODEL_REFUSAL = ("{where}: excitation kind {kind!r} builds its own model (Drive.build) but "
+                      "is not in excitations.OWN_MODEL")
 # The batch path's drive, forcing and initial posture (prepare(simulation=False)), kept by
 # their inputs (_batch_key): a sweep over the occupant's Maxwell muscles, or over anything
 # else no excitation reads, repeats them (~3 ms a case). Each caller gets its own postures and

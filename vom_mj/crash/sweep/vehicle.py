@@ -1,38 +1,47 @@
 """Sweep cases of a scenario whose excitation builds its own model: the `vehicle` kind (the
 occupant in a seat and belts, driven by the vehicle's pulse: frontal-pulse, sled-30mph, ...).
 
-A case is the scenario's own VehicleSimulation (vom_mj.crash.scenario.prepare: the seated
-posture, the belts' free lengths, the settling, which vom_mj.sim.vehicle.settle keeps per
-model and start, so a sweep over the pulse settles once), its plugin-path model compiled
-again with the summary sensors and the case's forcing tables, and the settled state. The
-vehicle's surfaces, belts and contact plugin are not in sweep.compiled's templates, so these
-cases compile per case (tens of ms beside a crash of hundreds). After the run, a contact
-deeper than the penalty law models fails the case (vom_mj.sim.vehicle.check_depths), as it
-stops `vom run`. The plugin path only: the reference path's contact laws are Python hooks.
+A case's start is the scenario's own VehicleSimulation (Drive.build, as `vom run` builds it:
+the seated posture, the belts' free lengths, the start checks, the settling), kept by what it
+depends on (`start_key`: the occupant, the excitation table without its pulse, the vehicle
+file's bytes, the step; STARTS), so a sweep over the pulse builds and settles it once. Its
+plugin-path model with the summary sensors and vom.forcing is compiled once per start and
+thread (sweep.compiled's Template): each case writes its pulse's forcing tables into the
+model's numeric elements and starts from the settled state. After the run, a contact deeper
+than the penalty law models fails the case (vom_mj.sim.vehicle.check_depths), as it stops
+`vom run`. The plugin path only: the reference path's contact laws are Python hooks.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from types import SimpleNamespace
 
 import mujoco
 import numpy as np
 
+from ...occupant.kept import Kept, inputs_key
+from . import compiled
 from .scenarios import FULL, CaseSetup, _add_moment_sensors, _LazyLaws, add_summary_sensors
+
+# Settled vehicle simulations by start_key (each holds a few compiled models: a handful).
+STARTS = Kept(4)
 
 
 def setup_case(adapter, scn, path: str = "plugin") -> CaseSetup:
     """The case of a loaded vehicle scenario `scn` (scenarios.LibraryScenario.setup's
-    own_model): prepared with its Simulation by the adapter's scenario library, on fixed
-    steps or error-controlled ones (the scenario's tolerance)."""
+    own_model), on fixed steps or error-controlled ones (the scenario's tolerance)."""
     from ...sim import adaptive
 
     if path != "plugin":
         raise ValueError(f"path = {path!r}: a vehicle scenario's cases run on the plugin path "
                          "only (its contact laws run in C there; on the reference path they "
                          "are Python hooks)")
-    setup = setup_vehicle(adapter.lib.prepare(scn),
+    prep = adapter.lib.prepare(scn, simulation=False)   # the drive and forcing, no Simulation
+    sim = STARTS.get(start_key(prep), lambda: prep.drive.build(
+        prep.forcing, scn.timestep, scn.duration, tolerance=scn.tolerance))
+    setup = setup_vehicle(prep, sim,
                           spacing=None if scn.tolerance is None else adaptive.knot_spacing)
     if scn.tolerance is None:
         return setup
@@ -40,25 +49,53 @@ def setup_case(adapter, scn, path: str = "plugin") -> CaseSetup:
                                duration=float(scn.duration))
 
 
-def setup_vehicle(prep, spacing=None) -> CaseSetup:
-    """The case of a prepared vehicle scenario (running.prepare with its Simulation: a
-    vom_mj.sim.vehicle.VehicleSimulation, settled): its model with the summary sensors and
-    native forcing tabulated for the steps rollout takes, at the simulation's start state
-    (the full physics state: qpos, qvel, act and the contact plugin's state). spacing: the
-    tables' knot spacing for error-controlled steps (sim.adaptive.knot_spacing)."""
-    from ...model.plugin import add_forcing
+def start_key(prep) -> bytes:
+    """What a vehicle case's start (its VehicleSimulation, settled) depends on: the occupant,
+    the excitation table but its pulse and yaw (which only the forcing reads), the vehicle
+    file's bytes, the scenario's place (its relative files, its messages), the step and
+    tolerance, and the forcing's coordinates with their q and qdot at t = 0 (the start holds
+    the vehicle there: at rest)."""
+    scn = prep.scenario
+    table = {k: v for k, v in scn.doc["excitation"].items() if k not in ("pulse", "yaw")}
+    q0, qd0, _ = prep.forcing.targets(0.0)
+    return inputs_key(scn.occupant, table, Path(prep.drive.notes["vehicle"]).read_bytes(),
+                      scn.where, str(scn.path), float(scn.timestep), scn.tolerance,
+                      tuple(prep.forcing.names), q0, qd0)
+
+
+def setup_vehicle(prep, sim, spacing=None) -> CaseSetup:
+    """The case of a prepared vehicle scenario (`prep`: running.prepare's drive and forcing)
+    from its settled simulation `sim` (a vom_mj.sim.vehicle.VehicleSimulation): this thread's
+    model of the simulation's plugin-path spec with the summary sensors and vom.forcing
+    (compiled once per start: the case's forcing tables written into it), at the
+    simulation's start state (the full physics state: qpos, qvel, act and the contact
+    plugin's state). spacing: the tables' knot spacing for error-controlled steps
+    (sim.adaptive.knot_spacing)."""
+    from ...model.plugin import add_forcing, config
     from ...occupant.geometry import muscle_elements
     from ...sim.vehicle import check_depths
 
-    sim, scn = prep.sim, prep.scenario
+    scn, forcing = prep.scenario, prep.forcing
     steps = round(scn.duration / scn.timestep)
-    spec = sim._spec("plugin", sim.laws.refs)
-    add_summary_sensors(spec)
-    _add_moment_sensors(spec, sim.occ)
-    add_forcing(spec, prep.forcing, horizon=(steps + 1) * scn.timestep, timestep=scn.timestep,
-                model=sim.m, spacing=spacing)
-    m = spec.compile()
-    d = mujoco.MjData(m)
+    configs = {"occupant": config(sim.occ, sim.laws.refs)}
+    configs["forcing"], tables = compiled.forcing_tables(forcing, sim.m, steps, scn.timestep,
+                                                         spacing)
+    shapes = tuple((k, compiled._shape(c)) for k, c in configs.items())
+    shapes += tuple((name, data.size) for name, data in tables.items())
+    key = inputs_key(b"vehicle", start_key(prep), shapes, steps)
+
+    def build():
+        spec = sim._spec("plugin", sim.laws.refs)
+        add_summary_sensors(spec)
+        _add_moment_sensors(spec, sim.occ)
+        add_forcing(spec, forcing, horizon=(steps + 1) * scn.timestep, timestep=scn.timestep,
+                    model=sim.m, spacing=spacing)
+        return compiled.Template(spec, configs, tables)
+
+    tpl, fresh = compiled._template(key, build)
+    if not fresh:
+        tpl.write(configs, tables)
+    m, d = tpl.m, tpl.d
     size = mujoco.mj_stateSize(m, FULL)
     if (m.nq, m.nv, m.na) != (sim.m.nq, sim.m.nv, sim.m.na) \
             or size != mujoco.mj_stateSize(sim.m, FULL):
@@ -79,4 +116,4 @@ def setup_vehicle(prep, spacing=None) -> CaseSetup:
     return CaseSetup(model=m, state=start, nstep=steps, l_eq=sim.occ.neck.l_eq,
                      muscles=[name for name, _ in muscle_elements(sim.occ)], callbacks=None,
                      laws=_LazyLaws(m, sim.occ, sim.laws.refs), path="plugin", data=d,
-                     forcing=prep.forcing, check=check)
+                     forcing=forcing, check=check)
