@@ -83,7 +83,6 @@ def _reblame(text: str, scn: Scenario) -> str:
 
 
 def _prepare(scn: Scenario, simulation: bool) -> Prepared:
-
     where = scn.where
     spec = scn.doc.get("initial", {})
     try:
@@ -107,6 +106,7 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
                 forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
                                                 where=f"{where}: excitation")
                 forcing.check_timestep(scn.timestep, scn.duration)
+                check_inside_stops(scn.occupant, drive.posture)
                 return Prepared(scn, drive, None, forcing, None, None, drive.posture)
             key = _batch_key(scn, table, spec)
             drive, forcing, posture = (BATCH.get(key, lambda: _batch(scn, table, posture, key))
@@ -141,12 +141,12 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
 
 _OWN_MODEL_REFUSAL = ("{where}: excitation kind {kind!r} builds its own model (Drive.build) but "
                       "is not in excitations.OWN_MODEL")
-# The batch path's drive, forcing and initial posture (prepare(simulation=False)), kept by
-# their inputs (_batch_key): a sweep over the occupant's Maxwell muscles, or over anything
-# else no excitation reads, repeats them (~3 ms a case). Each caller gets its own postures and
-# notes (_handed); the forcing and the drive's prescriptions are shared: pure functions of
-# time, which nothing changes after they are made.
+
+
 def _handed(made: tuple) -> tuple:
+    """What a caller of the kept batch set-up gets: its own postures and notes; the forcing
+    and the drive's prescriptions are shared (pure functions of time, which nothing changes
+    after they are made)."""
     drive, forcing, posture = made
     refs = None if drive.references is None else drive.references.copy()
     return (dataclasses.replace(drive, posture=drive.posture.copy(),
@@ -154,6 +154,9 @@ def _handed(made: tuple) -> tuple:
             forcing, posture.copy())
 
 
+# The batch path's drive, forcing and initial posture (prepare(simulation=False)), kept by
+# their inputs (_batch_key): a sweep over the occupant's Maxwell muscles, or over anything
+# else no excitation reads, repeats them (~3 ms a case).
 BATCH = Kept(32, copy=_handed)
 
 

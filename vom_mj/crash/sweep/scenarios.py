@@ -269,7 +269,7 @@ class LibraryScenario:
 
     def builds_own_model(self, scn) -> bool:
         """Whether the loaded scenario's excitation builds its own model (the vehicle kind:
-        its cases are sweep.vehicle's, a compile per case)."""
+        its cases are sweep.vehicle's: a start kept, a model compiled once per start)."""
         table = scn.doc.get("excitation")
         return isinstance(table, dict) and table.get("kind") in self.lib.OWN_MODEL
 
