@@ -39,6 +39,7 @@ def _table(sweep: sw.Sweep, out: pathlib.Path, threads: int) -> bytes:
     ("side-stops-random.toml", 6, 1),  # side-no-elastic: stop stiffness, pulse, N-H level
     ("free-200.toml", 10, 2),          # free release: n 2 or 3, stops, levels, posture
     ("side-muscle-grid.toml", 0, 1),   # a grid, per-law moments by the reference laws
+    ("sled-pulse.toml", 4, 2),         # vehicle-driven: pulse length, two muscle levels
 ])
 def test_table_equals_compile_per_case(tmp_path, name, samples, threads):
     sweep = _sweep(name, samples)

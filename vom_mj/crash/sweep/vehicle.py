@@ -92,9 +92,12 @@ def setup_vehicle(prep, sim, spacing=None) -> CaseSetup:
                     model=sim.m, spacing=spacing)
         return compiled.Template(spec, configs, tables)
 
-    tpl, fresh = compiled._template(key, build)
-    if not fresh:
-        tpl.write(configs, tables)
+    if compiled.enabled("plugin"):
+        tpl, fresh = compiled._template(key, build)
+        if not fresh:
+            tpl.write(configs, tables)
+    else:  # compiled.compile_per_case(): the independent answer the tests compare with
+        tpl = build()
     m, d = tpl.m, tpl.d
     size = mujoco.mj_stateSize(m, FULL)
     if (m.nq, m.nv, m.na) != (sim.m.nq, sim.m.nv, sim.m.na) \
