@@ -491,6 +491,11 @@ def test_vehicle_cases_share_their_start_and_model(monkeypatch):
         sweep_vehicle.STARTS.clear()
         compiled._local.templates.clear()
         assert sw.run_chunk(s, [index], path="plugin")[0] == warm[index]
+    # a start that cannot be keyed (its vehicle file unreadable again) is built for its case
+    monkeypatch.setattr(sweep_vehicle, "start_key", lambda prep: None)
+    sweep_vehicle.STARTS.clear()
+    assert sw.run_chunk(s, [0], path="plugin")[0] == warm[0]
+    assert len(sweep_vehicle.STARTS) == 0
 
 
 def test_warp_engine_refuses_vehicle_scenarios():

@@ -39,9 +39,14 @@ def setup_case(adapter, scn, path: str = "plugin") -> CaseSetup:
                          "only (its contact laws run in C there; on the reference path they "
                          "are Python hooks)")
     prep = adapter.lib.prepare(scn, simulation=False)   # the drive and forcing, no Simulation
-    sim = STARTS.get(start_key(prep), lambda: prep.drive.build(
-        prep.forcing, scn.timestep, scn.duration, tolerance=scn.tolerance))
-    setup = setup_vehicle(prep, sim,
+
+    def build():
+        return prep.drive.build(prep.forcing, scn.timestep, scn.duration,
+                                tolerance=scn.tolerance)
+
+    key = start_key(prep)
+    sim = STARTS.get(key, build) if key is not None else build()
+    setup = setup_vehicle(prep, sim, key,
                           spacing=None if scn.tolerance is None else adaptive.knot_spacing)
     if scn.tolerance is None:
         return setup
@@ -49,28 +54,32 @@ def setup_case(adapter, scn, path: str = "plugin") -> CaseSetup:
                                duration=float(scn.duration))
 
 
-def start_key(prep) -> bytes:
+def start_key(prep) -> bytes | None:
     """What a vehicle case's start (its VehicleSimulation, settled) depends on: the occupant,
     the excitation table but its pulse and yaw (which only the forcing reads), the vehicle
     file's bytes, the scenario's place (its relative files, its messages), the step and
     tolerance, and the forcing's coordinates with their q and qdot at t = 0 (the start holds
-    the vehicle there: at rest)."""
+    the vehicle there: at rest); None (not kept) where the vehicle file cannot be read
+    again."""
     scn = prep.scenario
     table = {k: v for k, v in scn.doc["excitation"].items() if k not in ("pulse", "yaw")}
     q0, qd0, _ = prep.forcing.targets(0.0)
-    return inputs_key(scn.occupant, table, Path(prep.drive.notes["vehicle"]).read_bytes(),
-                      scn.where, str(scn.path), float(scn.timestep), scn.tolerance,
-                      tuple(prep.forcing.names), q0, qd0)
+    try:
+        vehicle = Path(prep.drive.notes["vehicle"]).read_bytes()
+    except OSError:
+        return None
+    return inputs_key(scn.occupant, table, vehicle, scn.where, str(scn.path),
+                      float(scn.timestep), scn.tolerance, tuple(prep.forcing.names), q0, qd0)
 
 
-def setup_vehicle(prep, sim, spacing=None) -> CaseSetup:
+def setup_vehicle(prep, sim, key: bytes | None, spacing=None) -> CaseSetup:
     """The case of a prepared vehicle scenario (`prep`: running.prepare's drive and forcing)
     from its settled simulation `sim` (a vom_mj.sim.vehicle.VehicleSimulation): this thread's
     model of the simulation's plugin-path spec with the summary sensors and vom.forcing
     (compiled once per start: the case's forcing tables written into it), at the
     simulation's start state (the full physics state: qpos, qvel, act and the contact
-    plugin's state). spacing: the tables' knot spacing for error-controlled steps
-    (sim.adaptive.knot_spacing)."""
+    plugin's state). key: the start's start_key (None: a model of this case's own). spacing:
+    the tables' knot spacing for error-controlled steps (sim.adaptive.knot_spacing)."""
     from ...model.plugin import add_forcing, config
     from ...occupant.geometry import muscle_elements
     from ...sim.vehicle import check_depths
@@ -82,7 +91,7 @@ def setup_vehicle(prep, sim, spacing=None) -> CaseSetup:
                                                          spacing)
     shapes = tuple((k, compiled._shape(c)) for k, c in configs.items())
     shapes += tuple((name, data.size) for name, data in tables.items())
-    key = inputs_key(b"vehicle", start_key(prep), shapes, steps)
+    template_key = None if key is None else inputs_key(b"vehicle", key, shapes, steps)
 
     def build():
         spec = sim._spec("plugin", sim.laws.refs)
@@ -92,11 +101,11 @@ def setup_vehicle(prep, sim, spacing=None) -> CaseSetup:
                     model=sim.m, spacing=spacing)
         return compiled.Template(spec, configs, tables)
 
-    if compiled.enabled("plugin"):
-        tpl, fresh = compiled._template(key, build)
+    if compiled.enabled("plugin") and template_key is not None:
+        tpl, fresh = compiled._template(template_key, build)
         if not fresh:
             tpl.write(configs, tables)
-    else:  # compiled.compile_per_case(): the independent answer the tests compare with
+    else:  # compile_per_case() (the independent answer the tests compare with), or no key
         tpl = build()
     m, d = tpl.m, tpl.d
     size = mujoco.mj_stateSize(m, FULL)
