@@ -473,29 +473,29 @@ def test_vehicle_scenario_case_matches_its_own_simulation(monkeypatch):
 
 def test_vehicle_cases_share_their_start_and_model(monkeypatch):
     """A sweep over a vehicle scenario's pulse builds and settles its start once and compiles
-    its model once per thread (sweep.vehicle: STARTS, compiled templates); a case set up on
+    its model once per thread (sweep.vehicle: SIMULATIONS, compiled templates); a case set up on
     the kept start and model has the row of the same case set up cold, bit for bit."""
     from vom_mj.crash.sweep import compiled
     from vom_mj.crash.sweep import vehicle as sweep_vehicle
     from vom_mj.occupant.kept import Kept
 
-    monkeypatch.setattr(sweep_vehicle, "STARTS", Kept(4))
+    monkeypatch.setattr(sweep_vehicle, "SIMULATIONS", Kept(4))
     s = sw.parse_sweep({"scenario": "sled-30mph", "set": {"duration": 0.04, "timestep": 1e-4},
                         "parameters": {"excitation.pulse.duration":
                                        {"values": [70.0, 90.0, 110.0], "unit": "ms"}}})
     warm = sw.run_chunk(s, [0, 1, 2], path="plugin")
-    assert len(sweep_vehicle.STARTS) == 1
+    assert len(sweep_vehicle.SIMULATIONS) == 1
     assert [row["status"] for row in warm] == ["ok"] * 3
     assert warm[0]["head_omega_peak"] != warm[2]["head_omega_peak"]   # the pulses differ
     for index in (2, 1):
-        sweep_vehicle.STARTS.clear()
+        sweep_vehicle.SIMULATIONS.clear()
         compiled._local.templates.clear()
         assert sw.run_chunk(s, [index], path="plugin")[0] == warm[index]
     # a start that cannot be keyed (its vehicle file unreadable again) is built for its case
     monkeypatch.setattr(sweep_vehicle, "start_key", lambda prep: None)
-    sweep_vehicle.STARTS.clear()
+    sweep_vehicle.SIMULATIONS.clear()
     assert sw.run_chunk(s, [0], path="plugin")[0] == warm[0]
-    assert len(sweep_vehicle.STARTS) == 0
+    assert len(sweep_vehicle.SIMULATIONS) == 0
 
 
 def test_warp_engine_refuses_vehicle_scenarios():

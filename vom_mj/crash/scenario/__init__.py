@@ -126,8 +126,8 @@ from .settings import (
 from .values import MIN_FEATURE_STEPS, ScenarioError, check_resolvable
 
 __all__ = [
-    "BYTES_PER_STEP", "CAMERAS", "EXCITATIONS", "MAX_STEPS", "MIN_FEATURE_STEPS",
-    "OWN_MODEL", "SCENARIO_DIR", "TOP_KEYS", "Drive", "Function", "Prepared", "RunResult", "Scenario",
+    "BYTES_PER_STEP", "CAMERAS", "EXCITATIONS", "MAX_STEPS", "MIN_FEATURE_STEPS", "OWN_MODEL",
+    "SCENARIO_DIR", "TOP_KEYS", "Drive", "Function", "Prepared", "RunResult", "Scenario",
     "ScenarioError", "apply_sets", "builtin_names", "car_yaw", "check_inside_stops",
     "check_resolvable", "comparison_hip_impact", "estimate", "excite_car_yaw",
     "excite_lateral_pulse", "excite_pitch_rebound", "excite_table", "from_dict", "load",

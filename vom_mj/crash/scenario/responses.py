@@ -162,8 +162,8 @@ def grid_extreme(f, horizon: float, points: int = 20001, every: int = 10) -> tup
     windows = np.unique(np.concatenate(
         [np.arange(max(0, k * every - every), min(points, k * every + every + 1)) for k in best]))
     values = f(grid[windows])
-    k = int(windows[np.argmax(np.abs(values))])
-    return float(grid[k]), float(values[np.argmax(np.abs(values))])
+    j = int(np.argmax(np.abs(values)))
+    return float(grid[windows[j]]), float(values[j])
 
 
 def _haversine(dv: float, T: float):

@@ -102,20 +102,14 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
         if not simulation:
             # the batch path: the drive, forcing and start posture alone, kept by their inputs
             if table.get("kind") in OWN_MODEL:
-                drive = EXCITATIONS[table["kind"]](scn, table, posture)
-                forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
-                                                where=f"{where}: excitation")
-                forcing.check_timestep(scn.timestep, scn.duration)
+                drive, forcing = _drive_and_forcing(scn, table, posture)
                 check_inside_stops(scn.occupant, drive.posture)
                 return Prepared(scn, drive, None, forcing, None, None, drive.posture)
             key = _batch_key(scn, table, spec)
             drive, forcing, posture = (BATCH.get(key, lambda: _batch(scn, table, posture, key))
                                        if key is not None else _batch(scn, table, posture))
             return Prepared(scn, drive, None, forcing, None, None, posture)
-        drive = EXCITATIONS[table["kind"]](scn, table, posture)
-        forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
-                                        where=f"{where}: excitation")
-        forcing.check_timestep(scn.timestep, scn.duration)
+        drive, forcing = _drive_and_forcing(scn, table, posture)
         if drive.build is not None:
             # a kind with a model of its own (vehicle): it builds and starts its simulation
             # (its settling, if any, on fixed steps; the crash on the scenario's steps)
@@ -139,8 +133,14 @@ def _prepare(scn: Scenario, simulation: bool) -> Prepared:
     return Prepared(scn, drive, sim, forcing, csim, cforcing, posture)
 
 
-_OWN_MODEL_REFUSAL = ("{where}: excitation kind {kind!r} builds its own model (Drive.build) but "
-                      "is not in excitations.OWN_MODEL")
+def _drive_and_forcing(scn: Scenario, table: dict, posture) -> tuple:
+    """The excitation's Drive and the Forcing of its VOM coordinates, checked against the
+    step (Forcing.check_timestep)."""
+    drive = EXCITATIONS[table["kind"]](scn, table, posture)
+    forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
+                                    where=f"{scn.where}: excitation")
+    forcing.check_timestep(scn.timestep, scn.duration)
+    return drive, forcing
 
 
 def _handed(made: tuple) -> tuple:
@@ -184,14 +184,11 @@ def _batch(scn: Scenario, table: dict, posture, key: bytes | None = None) -> tup
     from ...model.mjcf import kinematic_model
     from ...sim.simulate import kinematic_data
 
-    where = scn.where
-    drive = EXCITATIONS[table["kind"]](scn, table, posture)
-    forcing = forcing_stage.Forcing(drive.vom, element=drive.element,
-                                    where=f"{where}: excitation")
-    forcing.check_timestep(scn.timestep, scn.duration)
+    drive, forcing = _drive_and_forcing(scn, table, posture)
     forcing.inputs_key = key
     if drive.build is not None:
-        raise ScenarioError(_OWN_MODEL_REFUSAL.format(where=where, kind=table["kind"]))
+        raise ScenarioError(f"{scn.where}: excitation kind {table['kind']!r} builds its own "
+                            "model (Drive.build) but is not in excitations.OWN_MODEL")
     # error-controlled steps (scn.tolerance) are the batch run's to take: sweeps run them
     # with the C stepper (vom_mj.crash.sweep.cases)
     root = forcing.model_options().get("root", 1)

@@ -129,10 +129,10 @@ def forcing_tables(forcing, joints: mujoco.MjModel, steps: int, timestep: float,
 
     if forcing.inputs_key is None:
         return make()
-    where = spacing if spacing is None or not callable(spacing) else \
+    spacing_key = spacing if spacing is None or not callable(spacing) else \
         f"{spacing.__module__}.{spacing.__qualname__}"
     cfg, numeric = TABLES.get(inputs_key(forcing.inputs_key, offsets, int(steps),
-                                         float(timestep), where), make)
+                                         float(timestep), spacing_key), make)
     return dict(cfg), numeric
 
 
@@ -224,18 +224,29 @@ class Template:
         mujoco.mj_resetData(self.m, self.d)
 
 
-def _template(key: bytes, build) -> tuple[Template, bool]:
+def config_shapes(configs: dict[str, dict[str, str]], tables: dict[str, np.ndarray]) -> tuple:
+    """The widths of every config attribute and the size of every table: what a template's
+    slots hold (part of its key)."""
+    return (tuple((k, _shape(c)) for k, c in configs.items())
+            + tuple((name, data.size) for name, data in tables.items()))
+
+
+def template(key: bytes, build, configs: dict[str, dict[str, str]],
+             tables: dict[str, np.ndarray]) -> Template:
+    """This thread's template kept by `key` (build(): a new one, made with these configs and
+    tables), with the case's configs and tables written into it when it was made before."""
     cache = getattr(_local, "templates", None)
     if cache is None:
         cache = _local.templates = OrderedDict()
     found = cache.get(key)
     if found is not None:
         cache.move_to_end(key)
-        return found, False
+        found.write(configs, tables)
+        return found
     found = cache[key] = build()
     if len(cache) > TEMPLATES_PER_THREAD:
         cache.popitem(last=False)
-    return found, True
+    return found
 
 
 def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "plugin", *,
@@ -254,9 +265,7 @@ def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "p
     if forcing is not None:
         configs["forcing"], tables = forcing_tables(forcing, joints, steps, timestep, spacing)
     names = tuple(forcing.names) if forcing is not None else ()
-    shapes = tuple((k, _shape(c)) for k, c in configs.items())
-    shapes += tuple((name, data.size) for name, data in tables.items())
-    key = structure_key(occ, options, names, shapes)
+    key = structure_key(occ, options, names, config_shapes(configs, tables))
 
     def build():
         spec = _case_spec(occ, refs, path, options)
@@ -265,9 +274,7 @@ def setup_forced_once(occ, refs, qpos, qvel, forcing, steps: int, path: str = "p
                         model=joints, spacing=spacing)
         return Template(spec, configs, tables)
 
-    tpl, fresh = _template(key, build)
-    if not fresh:
-        tpl.write(configs, tables)
+    tpl = template(key, build, configs, tables)
     m, d = tpl.m, tpl.d
     if (m.nq, m.nv) != (joints.nq, joints.nv):
         raise RuntimeError("the compiled model does not match the simulation's joints")

@@ -2,12 +2,12 @@
 occupant in a seat and belts, driven by the vehicle's pulse: frontal-pulse, sled-30mph, ...).
 
 A case's start is the scenario's own VehicleSimulation (Drive.build, as `vom run` builds it:
-the seated posture, the belts' free lengths, the start checks, the settling), kept by what it
-depends on (`start_key`: the occupant, the excitation table without its pulse, the vehicle
-file's bytes, the step; STARTS), so a sweep over the pulse builds and settles it once. Its
-plugin-path model with the summary sensors and vom.forcing is compiled once per start and
-thread (sweep.compiled's Template): each case writes its pulse's forcing tables into the
-model's numeric elements and starts from the settled state. After the run, a contact deeper
+the seated posture, the belts' free lengths, the start checks, the settling), kept in
+SIMULATIONS by what it depends on (`start_key`: the occupant, the excitation table without
+its pulse, the vehicle file's bytes, the step), so a sweep over the pulse builds and settles
+it once. Its plugin-path model with the summary sensors and vom.forcing is compiled once per
+start and thread (sweep.compiled.template): each case writes its pulse's forcing tables into
+the model's numeric elements and starts from the settled state. After the run, a contact deeper
 than the penalty law models fails the case (vom_mj.sim.vehicle.check_depths), as it stops
 `vom run`. The plugin path only: the reference path's contact laws are Python hooks.
 """
@@ -26,7 +26,7 @@ from . import compiled
 from .scenarios import FULL, CaseSetup, _add_moment_sensors, _LazyLaws, add_summary_sensors
 
 # Settled vehicle simulations by start_key (each holds a few compiled models: a handful).
-STARTS = Kept(4)
+SIMULATIONS = Kept(4)
 
 
 def setup_case(adapter, scn, path: str = "plugin") -> CaseSetup:
@@ -45,7 +45,7 @@ def setup_case(adapter, scn, path: str = "plugin") -> CaseSetup:
                                 tolerance=scn.tolerance)
 
     key = start_key(prep)
-    sim = STARTS.get(key, build) if key is not None else build()
+    sim = SIMULATIONS.get(key, build) if key is not None else build()
     setup = setup_vehicle(prep, sim, key,
                           spacing=None if scn.tolerance is None else adaptive.knot_spacing)
     if scn.tolerance is None:
@@ -89,9 +89,8 @@ def setup_vehicle(prep, sim, key: bytes | None, spacing=None) -> CaseSetup:
     configs = {"occupant": config(sim.occ, sim.laws.refs)}
     configs["forcing"], tables = compiled.forcing_tables(forcing, sim.m, steps, scn.timestep,
                                                          spacing)
-    shapes = tuple((k, compiled._shape(c)) for k, c in configs.items())
-    shapes += tuple((name, data.size) for name, data in tables.items())
-    template_key = None if key is None else inputs_key(b"vehicle", key, shapes, steps)
+    template_key = None if key is None else inputs_key(
+        b"vehicle", key, compiled.config_shapes(configs, tables), steps)
 
     def build():
         spec = sim._spec("plugin", sim.laws.refs)
@@ -102,9 +101,7 @@ def setup_vehicle(prep, sim, key: bytes | None, spacing=None) -> CaseSetup:
         return compiled.Template(spec, configs, tables)
 
     if compiled.enabled("plugin") and template_key is not None:
-        tpl, fresh = compiled._template(template_key, build)
-        if not fresh:
-            tpl.write(configs, tables)
+        tpl = compiled.template(template_key, build, configs, tables)
     else:  # compile_per_case() (the independent answer the tests compare with), or no key
         tpl = build()
     m, d = tpl.m, tpl.d
