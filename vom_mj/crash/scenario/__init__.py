@@ -111,7 +111,7 @@ from .excitations import (
 )
 from .memo import check_inside_stops
 
-# the private response helpers: for tests/test_scenario.py
+# the private response helpers: for tests/test_scenario.py and tests/test_scenario_kept.py
 from .responses import _haversine, _pulse_response, _segments, car_yaw  # noqa: F401
 from .running import Prepared, RunResult, estimate, prepare, run, run_command, simulate
 from .settings import (
